@@ -1,0 +1,238 @@
+"""What ``phong`` and ``blinnphong`` share: parameters, lobe bookkeeping and the
+diffuse + glossy mixture. Each model supplies only its glossy lobe.
+
+Not a plugin itself (the leading underscore keeps the registry from scanning it).
+
+The mixture: with probability ``P_s`` the specular lobe is importance-sampled
+(``_sample_lobe``), otherwise the cosine-weighted hemisphere; ``pdf`` returns
+the mixture density ``(1 - P_s) cos_o / pi + P_s pdf_lobe`` and the sample
+weight is ``eval / pdf``. ``P_s`` is the glossy share of the two lobes'
+expected albedos at the shading point.
+
+Absent lobes are decided once, at load time: a reflectance that is the
+constant 0 removes its component, its flag and every line of its code from the
+traced kernel.
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+
+from mi_local import lobes
+from mi_local.params import (
+    ParameterError,
+    check_texture,
+    get_choice,
+    get_float,
+    is_constant_zero,
+    opaque,
+    scalar,
+    texture_range,
+    warn,
+    check_float,
+)
+from mi_local.plugin import BSDFPlugin
+
+NORMALIZATIONS = ("energy", "classic")
+SAMPLINGS = ("lobe", "cosine")
+
+
+class GlossyReflectionModel(BSDFPlugin):
+    """Base of the diffuse + cos^p-lobe models. Subclasses define the lobe."""
+
+    #: energy-normalization factor of the lobe: f_s = k_s * (p + A) / (B * pi) * lobe
+    ENERGY_A = 2.0
+    ENERGY_B = 2.0
+
+    def __init__(self, props: mi.Properties):
+        name = self.NAME
+        self.m_kd = props.get_texture("diffuse_reflectance", 0.5)
+        self.m_ks = props.get_texture("specular_reflectance", 0.2)
+        check_texture(name, "diffuse_reflectance", self.m_kd)
+        check_texture(name, "specular_reflectance", self.m_ks)
+        raw = props.get("exponent", 30.0)
+        if float(raw) == float("inf"):
+            raise ParameterError(
+                name, "exponent",
+                "is inf: the p -> inf limit (a perfect mirror) is refused; "
+                "use the built-in `conductor` with material='none' for a mirror",
+            )
+        self.m_exponent = opaque(get_float(props, name, "exponent", 30.0, minimum=0.0))
+        self.m_normalization = get_choice(props, name, "normalization", "energy", NORMALIZATIONS)
+        self.m_sampling = get_choice(props, name, "sampling", "lobe", SAMPLINGS)
+        self.m_energy = self.m_normalization == "energy"
+
+        self.m_has_diffuse = not is_constant_zero(self.m_kd)
+        self.m_has_specular = not is_constant_zero(self.m_ks)
+        if not (self.m_has_diffuse or self.m_has_specular):
+            self.m_has_diffuse = True  # a black surface: keep the cheapest lobe
+
+        components, index = [], 0
+        self.m_diffuse_index = self.m_specular_index = -1
+        if self.m_has_diffuse:
+            components.append(mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide)
+            self.m_diffuse_index, index = index, index + 1
+        if self.m_has_specular:
+            components.append(mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide)
+            self.m_specular_index = index
+        self.m_components = components
+        flags = components[0]
+        for c in components[1:]:
+            flags = flags | c
+        self.m_flags = flags
+        self._check_energy()
+
+    # ----------------------------------------------------------------- checks
+
+    def _check_energy(self) -> None:
+        if not self.m_energy:
+            return
+        kd = texture_range(self.m_kd)[1] if self.m_has_diffuse else 0.0
+        ks = texture_range(self.m_ks)[1] if self.m_has_specular else 0.0
+        if kd + ks > 1.0:
+            warn(
+                f"{self.NAME}: diffuse_reflectance + specular_reflectance = {kd + ks:.4g} > 1 "
+                "under normalization='energy': the surface reflects more than it receives "
+                "(kept as given, not rescaled)"
+            )
+
+    def traverse(self, callback):
+        callback.put("diffuse_reflectance", self.m_kd, mi.ParamFlags.Differentiable)
+        callback.put("specular_reflectance", self.m_ks, mi.ParamFlags.Differentiable)
+        callback.put("exponent", self.m_exponent, mi.ParamFlags.NonDifferentiable)
+
+    def parameters_changed(self, keys):
+        p = scalar(self.m_exponent)
+        check_float(self.NAME, "exponent", p, minimum=0.0)
+        dr.make_opaque(self.m_exponent)
+        for key, tex in (("diffuse_reflectance", self.m_kd), ("specular_reflectance", self.m_ks)):
+            if not keys or any(k.startswith(key) for k in keys):
+                check_texture(self.NAME, key, tex)
+        self._check_energy()
+
+    # ------------------------------------------------------- the lobe (model)
+
+    def _lobe(self, si, wo):
+        """(cos^p value of the lobe, pdf of ``_sample_lobe`` at wo)."""
+        raise NotImplementedError
+
+    def _sample_lobe(self, si, sample2):
+        """A direction drawn from the lobe's own density."""
+        raise NotImplementedError
+
+    def _lobe_norm(self):
+        """The factor in front of k_s * lobe: (p+A)/(B pi) [* cos_o below] or 1/pi."""
+        if self.m_energy:
+            return (self.m_exponent + self.ENERGY_A) / (self.ENERGY_B * dr.pi)
+        return mi.Float(dr.inv_pi)
+
+    def _specular_albedo(self):
+        """Rough expected albedo of the lobe per unit k_s, for the mixture weight."""
+        if self.m_energy:
+            return mi.Float(1.0)
+        return 2.0 / (self.m_exponent + 1.0)  # integral of cos^p / pi over the lobe
+
+    # ------------------------------------------------------------ the mixture
+
+    def _enabled(self, ctx):
+        has_d = self.m_has_diffuse and ctx.is_enabled(
+            mi.BSDFFlags.DiffuseReflection, self.m_diffuse_index
+        )
+        has_s = self.m_has_specular and ctx.is_enabled(
+            mi.BSDFFlags.GlossyReflection, self.m_specular_index
+        )
+        return has_d, has_s
+
+    def _specular_probability(self, si, active, has_d, has_s):
+        if not has_d:
+            return mi.Float(1.0)
+        if not has_s:
+            return mi.Float(0.0)
+        wd = lobes.channel_mean(self.m_kd.eval(si, active))
+        ws = lobes.channel_mean(self.m_ks.eval(si, active)) * self._specular_albedo()
+        total = wd + ws
+        return dr.select(total > 0, ws / dr.select(total > 0, total, 1.0), 0.5)
+
+    def _eval_pdf_impl(self, si, wo, active, has_d, has_s):
+        cos_i = mi.Frame3f.cos_theta(si.wi)
+        cos_o = mi.Frame3f.cos_theta(wo)
+        active = active & (cos_i > 0) & (cos_o > 0)
+        p_s = self._specular_probability(si, active, has_d, has_s)
+        value = mi.Spectrum(0.0)
+        pdf = mi.Float(0.0)
+        cos_pdf = mi.warp.square_to_cosine_hemisphere_pdf(wo)
+        if has_d:
+            value += self.m_kd.eval(si, active) * (dr.inv_pi * cos_o)
+            pdf += (1.0 - p_s) * cos_pdf
+        if has_s:
+            lobe, lobe_pdf = self._lobe(si, wo)
+            factor = self._lobe_norm() * lobe
+            if self.m_energy:
+                factor = factor * cos_o
+            value += self.m_ks.eval(si, active) * factor
+            pdf += p_s * (cos_pdf if self.m_sampling == "cosine" else lobe_pdf)
+        return dr.select(active, value, 0.0), dr.select(active, pdf, 0.0)
+
+    # ------------------------------------------------------- Mitsuba methods
+
+    def sample(self, ctx, si, sample1, sample2, active=True):
+        bs = dr.zeros(mi.BSDFSample3f)
+        has_d, has_s = self._enabled(ctx)
+        if not (has_d or has_s):
+            return bs, mi.Spectrum(0.0)
+        active = active & (mi.Frame3f.cos_theta(si.wi) > 0)
+        cosine_dir = mi.warp.square_to_cosine_hemisphere(sample2)
+        if has_s and self.m_sampling == "lobe":
+            p_s = self._specular_probability(si, active, has_d, has_s)
+            choose_s = sample1 < p_s if has_d else mi.Bool(True)
+            wo = dr.select(choose_s, self._sample_lobe(si, sample2), cosine_dir)
+        else:
+            choose_s = (sample1 < self._specular_probability(si, active, has_d, has_s)) if (
+                has_d and has_s) else mi.Bool(has_s)
+            wo = cosine_dir
+        value, pdf = self._eval_pdf_impl(si, wo, active, has_d, has_s)
+        valid = active & (pdf > 0)
+        bs.wo = wo
+        bs.pdf = dr.select(valid, pdf, 0.0)
+        bs.eta = 1.0
+        bs.sampled_component = dr.select(
+            choose_s, mi.UInt32(max(self.m_specular_index, 0)), mi.UInt32(max(self.m_diffuse_index, 0))
+        )
+        bs.sampled_type = dr.select(
+            choose_s,
+            mi.UInt32(+mi.BSDFFlags.GlossyReflection),
+            mi.UInt32(+mi.BSDFFlags.DiffuseReflection),
+        )
+        weight = value / dr.select(valid, pdf, 1.0)
+        return bs, dr.select(valid, weight, 0.0)
+
+    def eval(self, ctx, si, wo, active=True):
+        has_d, has_s = self._enabled(ctx)
+        if not (has_d or has_s):
+            return mi.Spectrum(0.0)
+        return self._eval_pdf_impl(si, wo, active, has_d, has_s)[0]
+
+    def pdf(self, ctx, si, wo, active=True):
+        has_d, has_s = self._enabled(ctx)
+        if not (has_d or has_s):
+            return mi.Float(0.0)
+        return self._eval_pdf_impl(si, wo, active, has_d, has_s)[1]
+
+    def eval_pdf(self, ctx, si, wo, active=True):
+        has_d, has_s = self._enabled(ctx)
+        if not (has_d or has_s):
+            return mi.Spectrum(0.0), mi.Float(0.0)
+        return self._eval_pdf_impl(si, wo, active, has_d, has_s)
+
+    def eval_diffuse_reflectance(self, si, active=True):
+        if not self.m_has_diffuse:
+            return mi.Spectrum(0.0)
+        return self.m_kd.eval(si, active)
+
+    def to_string(self) -> str:
+        return (
+            f"{type(self).__name__}[diffuse_reflectance={self.m_kd}, "
+            f"specular_reflectance={self.m_ks}, exponent={scalar(self.m_exponent)}, "
+            f"normalization={self.m_normalization!r}, sampling={self.m_sampling!r}]"
+        )

@@ -1,0 +1,124 @@
+"""Blinn-Phong glossy reflection (``blinnphong``), diffuse + a cos^p lobe of the
+half vector.
+
+The lecture's (N.H)^P with h = normalize(wi + wo) (``viewer="local"``) or, for
+Direct3D's LOCALVIEWER = FALSE, h = normalize(v_inf + wo) with a fixed view
+direction v_inf (``viewer="infinite"``); cos_h = max(0, h.z).
+
+* ``energy`` (default): f = k_d / pi + k_s (p + 8) / (8 pi) cos_h^p, the usual
+  normalization of the Blinn-Phong lobe (Akenine-Moller et al.).
+* ``classic``: eval = f cos_o = (k_d cos_o + k_s cos_h^p) / pi.
+
+.. list-table::
+   :header-rows: 1
+
+   * - Parameter
+     - Type
+     - Default
+     - Meaning
+   * - ``diffuse_reflectance``
+     - texture or spectrum
+     - 0.5
+     - k_d; the constant 0 removes the diffuse lobe (and its cost)
+   * - ``specular_reflectance``
+     - texture or spectrum
+     - 0.2
+     - k_s; the constant 0 removes the glossy lobe (and its cost)
+   * - ``exponent``
+     - float >= 0
+     - 30
+     - p; finite (p = inf is refused, use ``conductor``); opaque in ``traverse``
+   * - ``normalization``
+     - string
+     - ``energy``
+     - ``energy`` or ``classic``
+   * - ``viewer``
+     - string
+     - ``local``
+     - ``local``: h from the true wi; ``infinite``: h from ``view_direction``
+   * - ``view_direction``
+     - vector
+     - (0, 0, 1)
+     - world-space direction *toward* the viewer, used only by ``infinite``;
+       normalized at load time, the zero vector is refused
+   * - ``sampling``
+     - string
+     - ``lobe``
+     - ``lobe``: sample h from cos^p(theta_h) and reflect; ``cosine``: cosine
+       hemisphere only
+
+Sampling draws h from the normalized cos^p(theta_h) density and reflects the
+view direction about it, pdf_wo = pdf_h / (4 |wo.h|), in a mixture with the
+cosine hemisphere. The one-sided rule uses the true wi in both viewer modes.
+
+.. code-block:: xml
+
+    <bsdf type="blinnphong">
+        <float name="exponent" value="200"/>
+        <string name="viewer" value="infinite"/>
+        <vector name="view_direction" x="0" y="0.3" z="1"/>
+    </bsdf>
+"""
+
+from __future__ import annotations
+
+import math
+
+import drjit as dr
+import mitsuba as mi
+
+from mi_local import lobes
+from mi_local.bsdfs._glossy import GlossyReflectionModel
+from mi_local.params import ParameterError, get_choice
+
+VIEWERS = ("local", "infinite")
+
+
+class BlinnPhong(GlossyReflectionModel):
+    NAME = "blinnphong"
+    ENERGY_A = 8.0
+    ENERGY_B = 8.0
+
+    def __init__(self, props: mi.Properties):
+        GlossyReflectionModel.__init__(self, props)
+        self.m_viewer = get_choice(props, self.NAME, "viewer", "local", VIEWERS)
+        v = props.get("view_direction", mi.ScalarVector3f(0, 0, 1))
+        v = [float(v[0]), float(v[1]), float(v[2])]
+        norm = math.sqrt(sum(c * c for c in v))
+        if not all(math.isfinite(c) for c in v):
+            raise ParameterError(self.NAME, "view_direction", f"must be finite (got {v})")
+        if norm == 0.0:
+            raise ParameterError(self.NAME, "view_direction", "is the zero vector")
+        self.m_view_direction = mi.Vector3f(*(c / norm for c in v))
+        dr.make_opaque(self.m_view_direction)
+
+    def _view(self, si):
+        if self.m_viewer == "infinite":
+            return si.to_local(self.m_view_direction)
+        return si.wi
+
+    def _lobe(self, si, wo):
+        h, ok = lobes.half_vector(self._view(si), wo)
+        p = self.m_exponent
+        value = dr.select(ok, lobes.cos_pow(lobes.one_minus_cos_theta(h), p), 0.0)
+        wo_dot_h = dr.dot(wo, h)
+        jacobian = dr.select(ok & (wo_dot_h > 0), 0.25 / dr.select(wo_dot_h > 0, wo_dot_h, 1.0), 0.0)
+        return value, lobes.cos_pow_density(value, p) * jacobian
+
+    def _sample_lobe(self, si, sample2):
+        h, _ = lobes.sample_cos_pow(sample2, self.m_exponent)
+        return lobes.reflect_about(self._view(si), h)
+
+    def traverse(self, callback):
+        GlossyReflectionModel.traverse(self, callback)
+        if self.m_viewer == "infinite":
+            callback.put("view_direction", self.m_view_direction, mi.ParamFlags.NonDifferentiable)
+
+    def parameters_changed(self, keys):
+        GlossyReflectionModel.parameters_changed(self, keys)
+        if self.m_viewer == "infinite":
+            n = dr.norm(self.m_view_direction)
+            if not float(dr.ravel(n)[0]) > 0:
+                raise ParameterError(self.NAME, "view_direction", "is the zero vector")
+            self.m_view_direction = dr.normalize(self.m_view_direction)
+            dr.make_opaque(self.m_view_direction)

@@ -1,0 +1,78 @@
+"""Phong's empirical glossy reflection (``phong``), diffuse + a cos^p lobe around
+the mirror direction.
+
+The lecture's I = k_d L cos(theta) + k_s L cos^p(alpha), alpha the angle between
+the mirror direction r = (-wi.x, -wi.y, wi.z) and wo, with cos_a = max(0, r.wo).
+Two normalizations:
+
+* ``energy`` (default): the modified Phong model of Lafortune and Willems
+  (1994), physically plausible and reciprocal,
+  f = k_d / pi + k_s (p + 2) / (2 pi) cos_a^p.
+* ``classic``: the lecture's equation taken literally,
+  eval = f cos_o = (k_d cos_o + k_s cos_a^p) / pi, so that under a
+  ``directional`` light of irradiance E = pi L the radiance is exactly
+  L (k_d cos(theta) + k_s cos^p(alpha)). Not energy conserving, not reciprocal.
+
+.. list-table::
+   :header-rows: 1
+
+   * - Parameter
+     - Type
+     - Default
+     - Meaning
+   * - ``diffuse_reflectance``
+     - texture or spectrum
+     - 0.5
+     - k_d; the constant 0 removes the diffuse lobe (and its cost)
+   * - ``specular_reflectance``
+     - texture or spectrum
+     - 0.2
+     - k_s; the constant 0 removes the glossy lobe (and its cost)
+   * - ``exponent``
+     - float >= 0
+     - 30
+     - p, the glossiness. Finite: p = inf (a mirror) is refused with a clear
+       error; use ``conductor``. Exposed in ``traverse`` as an opaque value.
+   * - ``normalization``
+     - string
+     - ``energy``
+     - ``energy`` or ``classic`` (see above)
+   * - ``sampling``
+     - string
+     - ``lobe``
+     - ``lobe``: importance-sample the cos^p lobe around r; ``cosine``:
+       cosine-weighted hemisphere only (to measure what lobe sampling buys)
+
+Sampling is a mixture of the cosine hemisphere and the lobe (see
+:mod:`mi_local.bsdfs._glossy`); ``pdf`` returns the mixture's density. The lobe
+stays exact up to p ~ 1e12 (see :mod:`mi_local.lobes`). One-sided.
+
+.. code-block:: xml
+
+    <bsdf type="phong">
+        <rgb name="diffuse_reflectance" value="0.4, 0.1, 0.1"/>
+        <float name="specular_reflectance" value="0.3"/>
+        <float name="exponent" value="100"/>
+    </bsdf>
+"""
+
+from __future__ import annotations
+
+from mi_local import lobes
+from mi_local.bsdfs._glossy import GlossyReflectionModel
+
+
+class Phong(GlossyReflectionModel):
+    NAME = "phong"
+    ENERGY_A = 2.0
+    ENERGY_B = 2.0
+
+    def _lobe(self, si, wo):
+        one_minus_cos = lobes.one_minus_dot(lobes.mirror(si.wi), wo)
+        p = self.m_exponent
+        value = lobes.cos_pow(one_minus_cos, p)
+        return value, lobes.cos_pow_density(value, p)
+
+    def _sample_lobe(self, si, sample2):
+        return lobes.sample_cos_pow_around(lobes.mirror(si.wi), sample2, self.m_exponent)
+

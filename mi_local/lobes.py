@@ -1,0 +1,161 @@
+"""The shared math of the empirical models, written once for every plugin.
+
+All functions are branch-free drjit code that works in every variant (scalar,
+LLVM, CUDA; RGB or spectral). Directions are in the local shading frame,
+n = (0, 0, 1), unless said otherwise.
+
+Precision notes (float32; see the "Known numerical traps" of the lecture sheet):
+
+* A cos^p lobe is evaluated from ``1 - cos`` computed *without cancellation*
+  (``one_minus_dot``, ``one_minus_cos_theta``) and raised to p through
+  ``exp(p * log1p(-(1 - cos)))``, so a lobe at p = 1e6 is resolved far below the
+  float32 spacing of cosines near 1, and a dot product that rounds above 1
+  cannot blow up to inf.
+* The lobe is sampled with ``sin^2 = -expm1(2 ln u / (p + 1))``, which keeps
+  full precision where ``1 - u^(2/(p+1))`` collapses to a few hundred values.
+* drjit has no ``log1p`` / ``expm1``; the versions below use Kahan's
+  correction trick, accurate to a few ulps over the whole float range.
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+
+# --------------------------------------------------------------------------
+# Elementary functions missing from drjit
+# --------------------------------------------------------------------------
+
+
+def log1p(x):
+    """log(1 + x), accurate for tiny |x| (Kahan: log(u) * x / (u - 1), u = 1 + x)."""
+    u = 1.0 + x
+    d = u - 1.0
+    return dr.select(d == 0, x, dr.log(u) * (x / dr.select(d == 0, 1.0, d)))
+
+
+def expm1(x):
+    """exp(x) - 1, accurate for tiny |x| (Kahan: (u - 1) * x / log(u), u = e^x)."""
+    u = dr.exp(x)
+    d = u - 1.0
+    lu = dr.log(u)
+    safe = (d != 0) & (d != -1.0) & dr.isfinite(u)
+    return dr.select(safe, d * (x / dr.select(safe, lu, 1.0)), dr.select(d == 0, x, d))
+
+
+# --------------------------------------------------------------------------
+# Angles measured without cancellation
+# --------------------------------------------------------------------------
+
+
+def one_minus_dot(a, b):
+    """1 - dot(a, b) for unit vectors, as |a - b|^2 / 2 (exact near a = b), in [0, 2]."""
+    return dr.clip(0.5 * dr.squared_norm(a - b), 0.0, 2.0)
+
+
+def one_minus_cos_theta(v):
+    """1 - v.z for a unit vector, as (x^2 + y^2) / (1 + z) when z > 0, in [0, 2]."""
+    s2 = dr.fma(v.x, v.x, v.y * v.y)
+    return dr.clip(dr.select(v.z > 0, s2 / (1.0 + v.z), 1.0 - v.z), 0.0, 2.0)
+
+
+# --------------------------------------------------------------------------
+# The cos^p lobe
+# --------------------------------------------------------------------------
+
+
+def cos_pow(one_minus_cos, p):
+    """cos^p of an angle given by 1 - cos; 0 wherever cos <= 0 (also for p = 0).
+
+    The lobe is restricted to the hemisphere around its axis, so p = 0 is the
+    uniform hemisphere, and the density below integrates to 1 over it.
+    """
+    omc = dr.clip(one_minus_cos, 0.0, 1.0)
+    value = dr.exp(p * log1p(-omc))
+    return dr.select(omc < 1.0, dr.select(p == 0, 1.0, value), 0.0)
+
+
+def cos_pow_density(cos_p, p):
+    """The normalized lobe's solid-angle density (p + 1) / (2 pi) cos^p, given cos^p."""
+    return (p + 1.0) * dr.inv_two_pi * cos_p
+
+
+def sample_cos_pow(sample, p):
+    """Sample the normalized cos^p lobe around +z; returns (direction, 1 - cos).
+
+    Inverts cos = u^(1/(p+1)) in log space: 1 - cos = -expm1(ln u / (p+1)) and
+    sin^2 = -expm1(2 ln u / (p+1)), both at full relative precision.
+    """
+    log_u = dr.log(sample.x) / (p + 1.0)
+    one_minus_cos = dr.clip(-expm1(log_u), 0.0, 1.0)
+    sin_theta = dr.safe_sqrt(-expm1(2.0 * log_u))
+    s, c = dr.sincos(dr.two_pi * sample.y)
+    d = mi.Vector3f(sin_theta * c, sin_theta * s, 1.0 - one_minus_cos)
+    return d, one_minus_cos
+
+
+def sample_cos_pow_around(axis, sample, p):
+    """Sample the cos^p lobe around a unit ``axis``; returns the world direction."""
+    local, _ = sample_cos_pow(sample, p)
+    return mi.Frame3f(axis).to_world(local)
+
+
+# --------------------------------------------------------------------------
+# Mirror, half vector
+# --------------------------------------------------------------------------
+
+
+def mirror(w):
+    """The mirror direction of ``w`` about the normal: (-x, -y, z)."""
+    return mi.Vector3f(-w.x, -w.y, w.z)
+
+
+def reflect_about(w, m):
+    """Reflect ``w`` about the unit vector ``m``: 2 (w.m) m - w."""
+    return dr.fma(2.0 * dr.dot(w, m), m, -w)
+
+
+def half_vector(a, b):
+    """normalize(a + b) and a validity mask; the degenerate a = -b gives (0, 0, 1), False."""
+    h = a + b
+    n2 = dr.squared_norm(h)
+    ok = n2 > 1e-20
+    return dr.select(ok, h * dr.rsqrt(dr.select(ok, n2, 1.0)), mi.Vector3f(0, 0, 1)), ok
+
+
+# --------------------------------------------------------------------------
+# Mixtures
+# --------------------------------------------------------------------------
+
+
+def channel_mean(spectrum):
+    """The mean over colour channels / wavelengths, as a Float."""
+    return dr.mean(spectrum, axis=0)
+
+
+# --------------------------------------------------------------------------
+# Fresnel, refraction and absorption
+# --------------------------------------------------------------------------
+
+
+def fresnel(cos_theta_i, eta):
+    """Unpolarized dielectric Fresnel: (R, cos_theta_t, eta_it, eta_ti).
+
+    Mitsuba's own ``fresnel`` (include/mitsuba/render/fresnel.h), so that the
+    dielectrics of this package split light exactly as ``dielectric`` does.
+    ``cos_theta_t`` is negative when wi comes from outside; under total internal
+    reflection R = 1 and cos_theta_t = 0.
+    """
+    return mi.fresnel(cos_theta_i, eta)
+
+
+def refract(wi, cos_theta_t, eta_ti):
+    """The refracted direction of ``wi`` (Mitsuba's ``refract``), given Fresnel's outputs."""
+    return mi.refract(wi, cos_theta_t, eta_ti)
+
+
+def beer_lambert(sigma, distance):
+    """exp(-sigma * distance), with 0 * inf taken as 0 (no length means no absorption)."""
+    tau = sigma * distance
+    tau = dr.select((sigma == 0) | (distance == 0), 0.0, tau)
+    return dr.exp(-tau)

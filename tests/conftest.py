@@ -1,0 +1,18 @@
+"""Shared fixtures: every test runs under a registered mi_local (llvm_ad_rgb)."""
+
+import os
+import sys
+
+import pytest
+
+import mi_local  # noqa: F401  (chooses libLLVM before drjit loads)
+import mitsuba as mi
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+
+@pytest.fixture(autouse=True)
+def variant():
+    """Each test starts in llvm_ad_rgb with all plugins registered."""
+    mi_local.register("llvm_ad_rgb")
+    yield mi.variant()

@@ -1,0 +1,81 @@
+"""Test helpers: BSDF queries outside a render, and a chi2 adapter.
+
+Mitsuba's stock ``BSDFAdapter`` leaves ``si.sh_frame`` zero, which breaks any
+plugin that calls ``si.to_local`` (the infinite viewer); the adapter below sets
+a proper frame. It can also rotate the sphere by 90 degrees about y, which moves
+a lobe that sits near the normal onto the equator, where the chi2 test's
+(cos theta, phi) cells are not slivers, while keeping the horizon on a cell
+boundary (``res`` even).
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+from mitsuba.chi2 import ChiSquareTest, SphericalDomain
+
+
+def make_si(wi, n: int = 1):
+    """A SurfaceInteraction3f with local frame = world frame and the given wi."""
+    si = dr.zeros(mi.SurfaceInteraction3f, n)
+    si.wi = mi.Vector3f(wi) if not isinstance(wi, mi.Vector3f) else wi
+    si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
+    si.n = mi.Normal3f(0, 0, 1)
+    si.uv = mi.Point2f(0.5, 0.5)
+    return si
+
+
+def vec(a: np.ndarray) -> mi.Vector3f:
+    """(N, 3) numpy array -> mi.Vector3f."""
+    a = np.asarray(a, dtype=np.float32)
+    return mi.Vector3f(a[:, 0], a[:, 1], a[:, 2])
+
+
+def to_np(v) -> np.ndarray:
+    """drjit array (vector / spectrum / float) -> numpy, shape (N, C) or (N,)."""
+    return np.array(v).T if dr.depth(v) > 1 else np.array(v)
+
+
+def bsdf_eval_pdf(bsdf, wi: np.ndarray, wo: np.ndarray, ctx=None):
+    """eval and pdf of ``bsdf`` for paired (N, 3) arrays of directions."""
+    ctx = ctx or mi.BSDFContext()
+    si = make_si(vec(wi), len(wi))
+    value, pdf = bsdf.eval_pdf(ctx, si, vec(wo))
+    return to_np(value), to_np(pdf)
+
+
+def bsdf_sample(bsdf, wi, n: int, seed: int = 0, ctx=None):
+    """n samples of ``bsdf`` for one wi: (BSDFSample3f, weight)."""
+    ctx = ctx or mi.BSDFContext()
+    rng = np.random.default_rng(seed)
+    u = rng.random((3, n)).astype(np.float32)
+    si = make_si(mi.Vector3f(*[float(x) for x in wi]), n)
+    return bsdf.sample(ctx, si, mi.Float(u[0]), mi.Point2f(u[1], u[2]))
+
+
+_ROTATE = mi.ScalarTransform4f().rotate([0, 1, 0], 90)
+
+
+def chi2_test(bsdf_dict: dict, wi, lobe_axis=None, *, res: int = 200, ires: int = 16,
+              ctx=None, sample_count: int = 1_000_000) -> ChiSquareTest:
+    """A chi2 test of ``sample`` against ``pdf`` for one wi (run it with .run())."""
+    bsdf = mi.load_dict(bsdf_dict)
+    ctx = ctx or mi.BSDFContext()
+    wi = mi.ScalarVector3f(*[float(x) for x in wi])
+    rotate = lobe_axis is not None and float(lobe_axis[2]) > 0.7
+    R = mi.Transform4f(_ROTATE if rotate else mi.ScalarTransform4f())
+    R_inv = mi.Transform4f(_ROTATE.inverse() if rotate else mi.ScalarTransform4f())
+
+    def sample_func(sample, *args):
+        n = dr.width(sample)
+        bs, weight = bsdf.sample(ctx, make_si(wi, n), sample[0], mi.Point2f(sample[1], sample[2]))
+        w = dr.select(dr.all(weight == 0) | (bs.pdf == 0), 0.0, 1.0)
+        return R @ bs.wo, w
+
+    def pdf_func(v, *args):
+        n = dr.width(v)
+        return bsdf.pdf(ctx, make_si(wi, n), R_inv @ v)
+
+    return ChiSquareTest(domain=SphericalDomain(), sample_func=sample_func, pdf_func=pdf_func,
+                         sample_dim=3, res=res, ires=ires, sample_count=sample_count)
