@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
 
 class ParameterError(ValueError):
@@ -109,8 +110,8 @@ def texture_range(texture: mi.Texture) -> tuple[float, float, bool]:
     """
     params = mi.traverse(texture)
     if not texture.is_spatially_varying():
-        values = [dr.ravel(params[k]) for k in params.keys()]
-        flat = [float(x) for v in values for x in v] or [float(texture.mean())]
+        flat = [float(x) for k in params.keys() for x in np.ravel(np.array(params[k]))]
+        flat = flat or [float(texture.mean())]
         return min(flat), max(flat), False
     return 0.0, float(texture.max()), True
 

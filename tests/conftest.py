@@ -9,6 +9,7 @@ import mi_local  # noqa: F401  (chooses libLLVM before drjit loads)
 import mitsuba as mi
 
 sys.path.insert(0, os.path.dirname(__file__))
+mi_local.register("llvm_ad_rgb")  # test modules use mi.* types at import time
 
 
 @pytest.fixture(autouse=True)

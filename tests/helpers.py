@@ -34,7 +34,8 @@ def vec(a: np.ndarray) -> mi.Vector3f:
 
 def to_np(v) -> np.ndarray:
     """drjit array (vector / spectrum / float) -> numpy, shape (N, C) or (N,)."""
-    return np.array(v).T if dr.depth(v) > 1 else np.array(v)
+    a = np.array(v)
+    return a.T if a.ndim > 1 else a
 
 
 def bsdf_eval_pdf(bsdf, wi: np.ndarray, wo: np.ndarray, ctx=None):
@@ -54,18 +55,15 @@ def bsdf_sample(bsdf, wi, n: int, seed: int = 0, ctx=None):
     return bsdf.sample(ctx, si, mi.Float(u[0]), mi.Point2f(u[1], u[2]))
 
 
-_ROTATE = mi.ScalarTransform4f().rotate([0, 1, 0], 90)
-
-
-def chi2_test(bsdf_dict: dict, wi, lobe_axis=None, *, res: int = 200, ires: int = 16,
+def chi2_test(bsdf_dict: dict, wi, lobe_axis=None, *, res: int = 200, ires: int = 32,
               ctx=None, sample_count: int = 1_000_000) -> ChiSquareTest:
     """A chi2 test of ``sample`` against ``pdf`` for one wi (run it with .run())."""
     bsdf = mi.load_dict(bsdf_dict)
     ctx = ctx or mi.BSDFContext()
     wi = mi.ScalarVector3f(*[float(x) for x in wi])
     rotate = lobe_axis is not None and float(lobe_axis[2]) > 0.7
-    R = mi.Transform4f(_ROTATE if rotate else mi.ScalarTransform4f())
-    R_inv = mi.Transform4f(_ROTATE.inverse() if rotate else mi.ScalarTransform4f())
+    rotation = mi.ScalarTransform4f().rotate([0, 1, 0], 90 if rotate else 0)
+    R, R_inv = mi.Transform4f(rotation), mi.Transform4f(rotation.inverse())
 
     def sample_func(sample, *args):
         n = dr.width(sample)

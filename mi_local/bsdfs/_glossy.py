@@ -182,28 +182,39 @@ class GlossyReflectionModel(BSDFPlugin):
         if not (has_d or has_s):
             return bs, mi.Spectrum(0.0)
         active = active & (mi.Frame3f.cos_theta(si.wi) > 0)
-        cosine_dir = mi.warp.square_to_cosine_hemisphere(sample2)
-        if has_s and self.m_sampling == "lobe":
-            p_s = self._specular_probability(si, active, has_d, has_s)
-            choose_s = sample1 < p_s if has_d else mi.Bool(True)
-            wo = dr.select(choose_s, self._sample_lobe(si, sample2), cosine_dir)
+        bs.eta = 1.0
+        if not has_s:  # the diffuse lobe alone: weight = k_d, exactly as `diffuse`
+            bs.wo = mi.warp.square_to_cosine_hemisphere(sample2)
+            bs.pdf = mi.warp.square_to_cosine_hemisphere_pdf(bs.wo)
+            bs.sampled_component = mi.UInt32(self.m_diffuse_index)
+            bs.sampled_type = mi.UInt32(+mi.BSDFFlags.DiffuseReflection)
+            value = self.m_kd.eval(si, active)
+            return bs, dr.select(active & (bs.pdf > 0), value, 0.0)
+
+        if self.m_sampling == "lobe":
+            lobe_dir = self._sample_lobe(si, sample2)
+            if has_d:
+                choose_s = sample1 < self._specular_probability(si, active, has_d, has_s)
+                wo = dr.select(choose_s, lobe_dir, mi.warp.square_to_cosine_hemisphere(sample2))
+            else:
+                choose_s, wo = mi.Bool(True), lobe_dir
         else:
-            choose_s = (sample1 < self._specular_probability(si, active, has_d, has_s)) if (
-                has_d and has_s) else mi.Bool(has_s)
-            wo = cosine_dir
+            wo = mi.warp.square_to_cosine_hemisphere(sample2)
+            choose_s = (sample1 < self._specular_probability(si, active, has_d, has_s)
+                        if has_d else mi.Bool(True))
         value, pdf = self._eval_pdf_impl(si, wo, active, has_d, has_s)
         valid = active & (pdf > 0)
         bs.wo = wo
         bs.pdf = dr.select(valid, pdf, 0.0)
-        bs.eta = 1.0
-        bs.sampled_component = dr.select(
-            choose_s, mi.UInt32(max(self.m_specular_index, 0)), mi.UInt32(max(self.m_diffuse_index, 0))
-        )
-        bs.sampled_type = dr.select(
-            choose_s,
-            mi.UInt32(+mi.BSDFFlags.GlossyReflection),
-            mi.UInt32(+mi.BSDFFlags.DiffuseReflection),
-        )
+        if has_d:
+            bs.sampled_component = dr.select(
+                choose_s, mi.UInt32(self.m_specular_index), mi.UInt32(self.m_diffuse_index))
+            bs.sampled_type = dr.select(
+                choose_s, mi.UInt32(+mi.BSDFFlags.GlossyReflection),
+                mi.UInt32(+mi.BSDFFlags.DiffuseReflection))
+        else:
+            bs.sampled_component = mi.UInt32(self.m_specular_index)
+            bs.sampled_type = mi.UInt32(+mi.BSDFFlags.GlossyReflection)
         weight = value / dr.select(valid, pdf, 1.0)
         return bs, dr.select(valid, weight, 0.0)
 

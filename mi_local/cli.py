@@ -1,0 +1,188 @@
+"""The ``mi-local`` command line.
+
+    mi-local render SCENE.xml [-o OUT] [--spp N] [--variant V] [-D key=value ...]
+
+Bad input (a missing file, malformed XML, an unknown plugin, a bad parameter or
+flag) is answered with one line on stderr that names the file and the
+culprit, and exit status 2; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """Bad input from the user: reported in one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, status 2, like every other usage error
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _clean_mitsuba_error(message: str) -> str:
+    """Reduce a Mitsuba loader error (maybe with a Python traceback inside) to one line."""
+    message = re.sub(r"\[[\w./]+(:\d+)?\]\s*", "", message)
+    if "Traceback (most recent call last)" in message:
+        head, _, tail = message.partition("Traceback (most recent call last):")
+        last = [line for line in tail.strip().splitlines() if line.strip()][-1]
+        last = re.sub(r"^\w*(Error|Exception): ", "", last.strip())
+        head = re.sub(r"failed to instantiate (\w+) plugin of type \"(\w+)\":\s*$", "", head.strip())
+        message = f"{head.strip()} {last}".strip()
+    message = re.sub(r"\s*\n\s*", " ", message.strip())
+    return re.sub(r"^At ", "", message)
+
+
+def parse_defines(items: Sequence[str]) -> dict[str, str]:
+    defines = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"-D {item!r}: expected key=value")
+        defines[key.strip()] = value
+    return defines
+
+
+def load_scene(path: str | Path, defines: dict[str, str] | None = None):
+    """``mi.load_file`` with errors turned into a one-line :class:`UsageError`."""
+    import mitsuba as mi
+
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"{path}: scene file not found")
+    try:
+        return mi.load_file(str(path), **(defines or {}))
+    except Exception as exc:  # Mitsuba reports every load error as RuntimeError
+        message = _clean_mitsuba_error(str(exc))
+        if not message.startswith(str(path)) and path.name not in message.split(" ")[0]:
+            message = f"{path}: {message}"
+        raise UsageError(message) from exc
+
+
+def _versions() -> dict[str, str]:
+    import drjit as dr
+    import mitsuba as mi
+
+    import mi_local
+
+    llvm = dr.detail.llvm_version()
+    return {
+        "mi_local": mi_local.__version__,
+        "mitsuba": mi.__version__,
+        "drjit": dr.__version__,
+        "llvm": ".".join(map(str, llvm)) if llvm else "none",
+    }
+
+
+def cmd_render(args) -> int:
+    import mi_local
+    from mi_local import io
+    from mi_local.render import render
+
+    try:
+        mi_local.register(args.variant)
+    except ValueError as exc:
+        raise UsageError(f"--variant: {exc}") from exc
+    scene = load_scene(args.scene, parse_defines(args.define))
+    if args.spp is not None and args.spp < 1:
+        raise UsageError(f"--spp must be >= 1 (got {args.spp})")
+    sensor = scene.sensors()[0]
+    spp = args.spp or sensor.sampler().sample_count()
+    out = Path(args.output) if args.output else Path(args.scene).with_suffix(".exr")
+    if out.suffix.lower() != ".exr":
+        out = out.with_suffix(".exr")
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=spp, unit="spp", desc=Path(args.scene).name, disable=args.quiet or None,
+               leave=False)
+    try:
+        result = render(scene, spp, seed=args.seed, max_pass_spp=max(1, -(-spp // 32)),
+                        progress=lambda done, total: bar.update(done - bar.n))
+    finally:
+        bar.close()
+    import mitsuba as mi
+
+    meta = {
+        "spp": spp,
+        "seed": args.seed,
+        "variant": mi.variant(),
+        "render_seconds": f"{result.seconds:.4f}",
+        "compile_seconds": f"{result.compile_seconds:.4f}",
+        "scene": str(args.scene),
+        "defines": " ".join(args.define),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    meta.update({f"version_{k}": v for k, v in _versions().items()})
+    io.write_exr(out, result.image, meta)
+    io.write_png(out.with_suffix(".png"), result.image)
+    if not args.quiet:
+        print(f"{out} ({result.image.shape[1]}x{result.image.shape[0]}, {spp} spp, "
+              f"{result.seconds:.2f} s) and {out.with_suffix('.png')}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="mi-local", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("render", help="render a Mitsuba XML scene that may use mi_local plugins")
+    r.add_argument("scene", help="scene file (.xml)")
+    r.add_argument("-o", "--output", help="output EXR (default: SCENE.exr); a PNG preview is "
+                   "written beside it")
+    r.add_argument("--spp", type=int, help="samples per pixel (default: the scene's sampler)")
+    r.add_argument("--variant", default=None, help="Mitsuba variant (default: llvm_ad_rgb)")
+    r.add_argument("--seed", type=int, default=0, help="sampler seed (default 0)")
+    r.add_argument("-D", dest="define", action="append", default=[], metavar="KEY=VALUE",
+                   help="set a scene <default> parameter; repeatable")
+    r.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
+    r.add_argument("--debug", action="store_true", help="show tracebacks")
+    r.set_defaults(func=cmd_render)
+
+    for add in EXTRA_COMMANDS:
+        add(sub)
+    return parser
+
+
+#: Functions ``add(subparsers)`` that register further subcommands.
+EXTRA_COMMANDS: list[Callable] = []
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.func(args) or 0)
+    except UsageError as exc:
+        if debug:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if debug:
+            raise
+        from mi_local.params import ParameterError
+
+        if isinstance(exc, ParameterError):
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        print(f"error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
+              file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,98 @@
+"""Image files: float EXR with metadata (OpenEXR), tone-mapped sRGB PNG previews.
+
+Every write goes to a temporary file in the destination folder and is then
+renamed over the target, so an interrupted program never leaves a half file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+
+import numpy as np
+
+
+@contextlib.contextmanager
+def atomic_path(target: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
+    """Yield a temporary path beside ``target``; rename it onto ``target`` on success."""
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".{target.name}.", suffix=suffix or target.suffix or ".tmp", dir=target.parent
+    )
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, target)
+    finally:
+        if tmp_path.exists():
+            tmp_path.unlink()
+
+
+def write_text(target: str | os.PathLike, text: str) -> None:
+    with atomic_path(target) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+
+
+def write_bytes(target: str | os.PathLike, data: bytes) -> None:
+    with atomic_path(target) as tmp:
+        tmp.write_bytes(data)
+
+
+def _as_rgb(image) -> np.ndarray:
+    arr = np.asarray(image, dtype=np.float32)
+    if arr.ndim == 2:
+        arr = arr[:, :, None]
+    if arr.shape[2] == 1:
+        arr = np.repeat(arr, 3, axis=2)
+    return np.ascontiguousarray(arr[:, :, :3])
+
+
+def write_exr(target: str | os.PathLike, image, metadata: Mapping[str, object] | None = None) -> None:
+    """Write a float32 RGB EXR; ``metadata`` entries become string attributes."""
+    import OpenEXR
+
+    rgb = _as_rgb(image)
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    for key, value in (metadata or {}).items():
+        header[str(key)] = str(value)
+    with atomic_path(target, suffix=".exr") as tmp:
+        with OpenEXR.File(header, {"RGB": rgb}) as f:
+            f.write(str(tmp))
+
+
+def read_exr(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, object]]:
+    """(H, W, 3) float32 pixels and the header of an EXR written by :func:`write_exr`."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as f:
+        header = dict(f.header())
+        channels = f.channels()
+        if "RGB" in channels:
+            rgb = np.asarray(channels["RGB"].pixels, dtype=np.float32)
+        else:
+            rgb = np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in "RGB"], -1)
+    return rgb, header
+
+
+def tonemap(image, exposure: float = 0.0) -> np.ndarray:
+    """Linear radiance -> 8-bit sRGB (clipped, exposure in stops); NaN shows as magenta."""
+    rgb = _as_rgb(image) * np.float32(2.0**exposure)
+    bad = ~np.isfinite(rgb).all(axis=2)
+    rgb = np.clip(np.nan_to_num(rgb, nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
+    srgb = np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * np.power(rgb, 1 / 2.4) - 0.055)
+    out = np.round(srgb * 255.0).astype(np.uint8)
+    out[bad] = (255, 0, 255)
+    return out
+
+
+def write_png(target: str | os.PathLike, image, exposure: float = 0.0) -> None:
+    """A tone-mapped sRGB preview of a linear image."""
+    import matplotlib.image
+
+    with atomic_path(target, suffix=".png") as tmp:
+        matplotlib.image.imsave(str(tmp), tonemap(image, exposure), format="png")

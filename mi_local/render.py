@@ -1,0 +1,102 @@
+"""Rendering with honest timing and optional progress.
+
+``mi.render`` is lazy: the clock is read only after ``dr.eval`` and
+``dr.sync_thread()``. A long render is split into passes of equal spp with
+distinct seeds and averaged, which gives the same estimator (every pass is an
+unbiased image) and lets a progress bar move. The first pass pays for tracing
+and compiling the kernel; its extra cost over a warm pass is reported as
+``compile_seconds``, apart from the render time.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+
+@dataclass
+class RenderResult:
+    image: np.ndarray  # (H, W, C) float32, linear
+    spp: int
+    seconds: float  # wall time of the whole render, kernels compiled included
+    compile_seconds: float  # estimated one-off tracing + compilation cost
+    passes: int
+
+    @property
+    def render_seconds(self) -> float:
+        """Wall time without the one-off compilation."""
+        return max(self.seconds - self.compile_seconds, 0.0)
+
+
+def pass_seed(seed: int, index: int) -> int:
+    """A distinct 32-bit seed per pass (pass 0 keeps ``seed``)."""
+    return (seed + index * 0x9E3779B1) & 0xFFFFFFFF
+
+
+def _render_once(scene: mi.Scene, spp: int, seed: int, sensor: int = 0) -> np.ndarray:
+    img = mi.render(scene, spp=spp, seed=seed, sensor=sensor)
+    dr.eval(img)
+    dr.sync_thread()
+    return np.array(img, dtype=np.float32)
+
+
+def render(
+    scene: mi.Scene,
+    spp: int,
+    seed: int = 0,
+    *,
+    sensor: int = 0,
+    max_pass_spp: int | None = None,
+    progress=None,
+) -> RenderResult:
+    """Render ``scene`` at ``spp``; ``progress(done_spp, total_spp)`` is called per pass."""
+    if spp < 1:
+        raise ValueError(f"spp must be >= 1 (got {spp})")
+    passes = 1 if max_pass_spp is None else max(1, math.ceil(spp / max_pass_spp))
+    base, extra = divmod(spp, passes)
+    chunks = [base + (1 if i < extra else 0) for i in range(passes)]
+    total = None
+    times = []
+    t_start = time.perf_counter()
+    done = 0
+    for i, chunk in enumerate(chunks):
+        t0 = time.perf_counter()
+        img = _render_once(scene, chunk, pass_seed(seed, i), sensor)
+        times.append(time.perf_counter() - t0)
+        total = img * chunk if total is None else total + img * chunk
+        done += chunk
+        if progress is not None:
+            progress(done, spp)
+    seconds = time.perf_counter() - t_start
+    if len(times) > 1:
+        warm = float(np.median(times[1:]) / np.mean(chunks[1:]) * chunks[0])
+        compile_seconds = max(times[0] - warm, 0.0)
+    else:
+        compile_seconds = 0.0
+    return RenderResult(total / spp, spp, seconds, compile_seconds, passes)
+
+
+def timed_render(scene: mi.Scene, spp: int, seed: int = 0, *, sensor: int = 0,
+                 repeats: int = 1) -> tuple[np.ndarray, float, float]:
+    """(image, warm render seconds, compile seconds) for benchmarks and studies.
+
+    Renders once at 1 spp to trace and compile, then ``repeats`` times at
+    ``spp`` with the kernel cached; returns the fastest warm time.
+    """
+    t0 = time.perf_counter()
+    _render_once(scene, 1, seed, sensor)
+    first = time.perf_counter() - t0
+    best, img = math.inf, None
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        img = _render_once(scene, spp, seed, sensor)
+        best = min(best, time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    _render_once(scene, 1, seed, sensor)
+    warm_one = time.perf_counter() - t0
+    return img, best, max(first - warm_one, 0.0)
