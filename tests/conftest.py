@@ -3,10 +3,10 @@
 import os
 import sys
 
+import mitsuba as mi
 import pytest
 
 import mi_local  # noqa: F401  (chooses libLLVM before drjit loads)
-import mitsuba as mi
 
 sys.path.insert(0, os.path.dirname(__file__))
 mi_local.register("llvm_ad_rgb")  # test modules use mi.* types at import time

@@ -234,7 +234,6 @@ def test_component_selection_is_honoured(model):
         ctx = mi.BSDFContext()
         ctx.component = index
         parts.append(bsdf_eval_pdf(bsdf, wi, wo, ctx)[0])
-        ctx.type_mask = mi.BSDFFlags.DiffuseReflection if index == 0 else mi.BSDFFlags.GlossyReflection
     np.testing.assert_allclose(parts[0] + parts[1], full, rtol=1e-5, atol=1e-7)
     kd_only, _ = bsdf_eval_pdf(mi.load_dict({"type": model, "specular_reflectance": 0.0}), wi, wo)
     np.testing.assert_allclose(parts[0], kd_only, rtol=1e-5, atol=1e-7)

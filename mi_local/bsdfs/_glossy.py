@@ -22,6 +22,7 @@ import mitsuba as mi
 from mi_local import lobes
 from mi_local.params import (
     ParameterError,
+    check_float,
     check_texture,
     get_choice,
     get_float,
@@ -30,7 +31,6 @@ from mi_local.params import (
     scalar,
     texture_range,
     warn,
-    check_float,
 )
 from mi_local.plugin import BSDFPlugin
 
