@@ -105,15 +105,24 @@ def scalar(value) -> float:
 def texture_range(texture: mi.Texture) -> tuple[float, float, bool]:
     """(min, max, spatially_varying) of a texture's values, for load-time checks.
 
-    Uniform textures are read through ``traverse``; a bitmap reports its max and
-    mean (Mitsuba exposes no min, so 0 is assumed).
+    A uniform texture is evaluated (at a sweep of wavelengths in spectral
+    variants, where its parameters are upsampling coefficients, not values); a
+    bitmap reports its max (Mitsuba exposes no min, so 0 is assumed).
     """
-    params = mi.traverse(texture)
-    if not texture.is_spatially_varying():
-        flat = [float(x) for k in params.keys() for x in np.ravel(np.array(params[k]))]
-        flat = flat or [float(texture.mean())]
-        return min(flat), max(flat), False
-    return 0.0, float(texture.max()), True
+    if texture.is_spatially_varying():
+        return 0.0, float(texture.max()), True
+    values = []
+    if mi.is_spectral:
+        lo, hi = mi.MI_CIE_MIN, mi.MI_CIE_MAX
+        grid = np.linspace(lo, hi, 16 * 4).reshape(16, 4)
+        for wavelengths in grid:
+            si = dr.zeros(mi.SurfaceInteraction3f)
+            si.wavelengths = type(si.wavelengths)(*(float(w) for w in wavelengths))
+            values.append(np.ravel(np.array(texture.eval(si))))
+    else:
+        values.append(np.ravel(np.array(texture.eval(dr.zeros(mi.SurfaceInteraction3f)))))
+    flat = np.concatenate(values).astype(np.float64)
+    return float(flat.min()), float(flat.max()), False
 
 
 def is_constant_zero(texture: mi.Texture) -> bool:
