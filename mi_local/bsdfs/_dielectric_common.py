@@ -1,0 +1,201 @@
+"""What ``absorbingdielectric`` and ``glossydielectric`` share: the parameters
+of a dielectric interface with an absorbing interior, and Beer-Lambert
+attenuation of the segment that arrives at a vertex from the inside.
+
+Not a plugin itself (the leading underscore keeps the registry from scanning it).
+
+Parameters read here (see the plugins' docstrings for the tables):
+
+* ``int_ior`` / ``ext_ior``: a float or a name of Mitsuba's IOR table
+  (``mi.lookup_ior``: "bk7", "water", "air", ...), defaults "bk7" / "air" as in
+  ``dielectric``. Refused when <= 0, NaN or inf. Stored as the opaque ratio
+  ``eta = int_ior / ext_ior`` and traversed as ``eta`` (like ``dielectric``).
+* ``sigma_a``: absorption coefficient per unit length, an unbounded texture
+  (float, ``<rgb>`` above 1 allowed, spectrum or texture); default 0. NaN or
+  negative values are refused; inf is allowed (an opaque interior).
+* ``scale``: multiplies ``sigma_a``; default 1, finite and >= 0.
+* ``specular_reflectance`` / ``specular_transmittance``: optional textures as in
+  ``dielectric`` (absent = 1, and then no texture lookup is traced at all).
+
+The absorption: at a vertex where ``cos_i < 0`` (``wi`` on the interior side),
+the segment that arrived at the vertex ran inside the object, and its length is
+``si.t``; the BSDF value is multiplied by ``exp(-sigma_a * scale * si.t)``
+(``lobes.beer_lambert``: 0 * inf counts as no absorption). Each inside segment
+ends at exactly one vertex of the closed surface, so each is attenuated once,
+in radiance and importance transport alike.
+"""
+
+from __future__ import annotations
+
+import math
+
+import drjit as dr
+import mitsuba as mi
+
+from mi_local import lobes
+from mi_local.params import (
+    ParameterError,
+    check_float,
+    check_texture,
+    get_float,
+    opaque,
+    scalar,
+    texture_range,
+    warn,
+)
+from mi_local.plugin import BSDFPlugin
+
+_T = mi.Properties.Type
+
+
+def read_ior(props: mi.Properties, plugin: str, name: str, default: str) -> float:
+    """An index of refraction given as a number or as a name of Mitsuba's table."""
+    if name in props:
+        kind = props.type(name)
+        if kind in (_T.Float, _T.Integer):
+            value = float(props.get(name))
+        elif kind == _T.String:
+            value = lookup_ior_name(plugin, name, str(props.get(name)))
+        else:
+            raise ParameterError(plugin, name, f"must be a number or an IOR name (got a {kind})")
+    else:
+        value = lookup_ior_name(plugin, name, default)
+    return check_float(plugin, name, value, minimum=0.0, strict=True)
+
+
+def lookup_ior_name(plugin: str, name: str, ior_name: str) -> float:
+    """Mitsuba's IOR table (include/mitsuba/render/ior.h) through ``mi.lookup_ior``.
+
+    A string that reads as a number ("1.5", e.g. from a ``$int_ior`` default) is that number.
+    """
+    try:
+        return float(ior_name)
+    except ValueError:
+        pass
+    tmp = mi.Properties("ior")
+    tmp[name] = ior_name
+    try:
+        return float(mi.lookup_ior(tmp, name, ior_name))
+    except RuntimeError as err:
+        choices = str(err).split("Valid choices are:")[-1].strip()
+        raise ParameterError(
+            plugin, name, f"names no known material ({ior_name!r}); valid names: {choices}"
+        ) from None
+
+
+def _sigma_values(texture: mi.Texture) -> tuple[float, float]:
+    """(min, max) of a uniform absorption texture, in the colour space it was given in."""
+    if mi.is_spectral:
+        si = dr.zeros(mi.SurfaceInteraction3f, 48)
+        si.wavelengths = mi.Spectrum(dr.linspace(mi.Float, 360.0, 830.0, 48))
+        vals = dr.ravel(texture.eval(si))
+        flat = [float(x) for x in vals]
+        return min(flat), max(flat)
+    lo, hi, _ = texture_range(texture)
+    return lo, hi
+
+
+class DielectricInterface(BSDFPlugin):
+    """Base of the two dielectrics: parameters, traversal, absorption."""
+
+    def __init__(self, props: mi.Properties):
+        name = self.NAME
+        int_ior = read_ior(props, name, "int_ior", "bk7")
+        ext_ior = read_ior(props, name, "ext_ior", "air")
+        self.m_eta = opaque(int_ior / ext_ior)
+        self.m_scale = opaque(get_float(props, name, "scale", 1.0, minimum=0.0))
+        self.m_sigma_a = self._read_sigma(props)
+
+        self.m_specular_reflectance = None
+        self.m_specular_transmittance = None
+        for key in ("specular_reflectance", "specular_transmittance"):
+            if key in props:
+                tex = props.get_texture(key, 1.0)
+                check_texture(name, key, tex)
+                setattr(self, "m_" + key, tex)
+
+    # ---------------------------------------------------------- parameters
+
+    def _read_sigma(self, props: mi.Properties) -> mi.Texture:
+        name, key = self.NAME, "sigma_a"
+        kind = props.type(key) if key in props else None
+        if kind == _T.Color:
+            rgb = [float(c) for c in props.get(key)]
+            props.mark_queried(key)
+            self._check_sigma_range(min(rgb), max(rgb), any(math.isnan(c) for c in rgb))
+            top = max(rgb)
+            if mi.is_spectral and math.isinf(top):
+                raise ParameterError(
+                    name, key, "has an infinite RGB component, which a spectral variant cannot "
+                    "upsample; give a float (inf) or finite RGB values with `scale`")
+            if mi.is_spectral and top > 1.0:
+                # The sRGB upsampling table covers [0, 1] only: keep the colour's
+                # shape and move its magnitude into `scale`.
+                warn(f"{name}: RGB sigma_a {rgb} above 1 is upsampled as {top:g} * "
+                     f"{[c / top for c in rgb]} in a spectral variant (scale becomes "
+                     f"{scalar(self.m_scale) * top:g})")
+                self.m_scale = opaque(scalar(self.m_scale) * top)
+                return mi.load_dict({"type": "srgb", "color": [c / top for c in rgb]})
+            return props.get_unbounded_texture(key, 0.0)
+        texture = props.get_unbounded_texture(key, 0.0)
+        if texture.is_spatially_varying():
+            warn(f"{name}: a spatially varying sigma_a is looked up at the vertex where an "
+                 "inside segment ends, not along the segment (a surface texture, not a volume)")
+            if float(texture.max()) < 0:
+                raise ParameterError(name, key, "must be non-negative")
+        else:
+            lo, hi = _sigma_values(texture)
+            self._check_sigma_range(lo, hi, math.isnan(lo) or math.isnan(hi))
+        return texture
+
+    def _check_sigma_range(self, lo: float, hi: float, has_nan: bool) -> None:
+        if has_nan:
+            raise ParameterError(self.NAME, "sigma_a", "contains NaN")
+        if lo < 0:
+            raise ParameterError(self.NAME, "sigma_a", f"must be non-negative (got {lo})")
+
+    def traverse(self, callback):
+        callback.put("eta", self.m_eta, mi.ParamFlags.NonDifferentiable)
+        callback.put("scale", self.m_scale, mi.ParamFlags.NonDifferentiable)
+        callback.put("sigma_a", self.m_sigma_a, mi.ParamFlags.Differentiable)
+        if self.m_specular_reflectance is not None:
+            callback.put("specular_reflectance", self.m_specular_reflectance,
+                         mi.ParamFlags.Differentiable)
+        if self.m_specular_transmittance is not None:
+            callback.put("specular_transmittance", self.m_specular_transmittance,
+                         mi.ParamFlags.Differentiable)
+
+    def parameters_changed(self, keys):
+        check_float(self.NAME, "eta", scalar(self.m_eta), minimum=0.0, strict=True)
+        check_float(self.NAME, "scale", scalar(self.m_scale), minimum=0.0)
+        dr.make_opaque(self.m_eta, self.m_scale)
+        if not self.m_sigma_a.is_spatially_varying():
+            lo, hi = _sigma_values(self.m_sigma_a)
+            self._check_sigma_range(lo, hi, math.isnan(lo) or math.isnan(hi))
+
+    # ---------------------------------------------------------- evaluation
+
+    def _attenuation(self, si, active):
+        """exp(-sigma_a scale si.t) where wi is on the inside (cos_i < 0), else 1."""
+        inside = active & (mi.Frame3f.cos_theta(si.wi) < 0)
+        sigma = self.m_sigma_a.eval(si, inside) * self.m_scale
+        return dr.select(inside, lobes.beer_lambert(sigma, si.t), 1.0)
+
+    def _reflectance(self, si, active):
+        if self.m_specular_reflectance is None:
+            return None
+        return self.m_specular_reflectance.eval(si, active)
+
+    def _transmittance(self, si, active):
+        if self.m_specular_transmittance is None:
+            return None
+        return self.m_specular_transmittance.eval(si, active)
+
+    def _describe(self) -> str:
+        parts = [f"eta={scalar(self.m_eta):.6g}", f"sigma_a={self.m_sigma_a}",
+                 f"scale={scalar(self.m_scale):.6g}"]
+        if self.m_specular_reflectance is not None:
+            parts.append(f"specular_reflectance={self.m_specular_reflectance}")
+        if self.m_specular_transmittance is not None:
+            parts.append(f"specular_transmittance={self.m_specular_transmittance}")
+        return ", ".join(parts)
