@@ -142,7 +142,7 @@ def format_table(rows: list[dict], markdown: bool) -> str:
     for r in rows:
         goal = "" if r["goal"] is None else f"<= {r['goal']:.2f} " + (
             "met" if r["meets_goal"] else "MISSED")
-        body.append([f"{r['ours']} vs {r['builtin']}", f"{r['ours_s']:.3f}",
+        body.append([r["pair"], f"{r['ours_s']:.3f}",
                      f"{r['builtin_s']:.3f}", f"{r['ratio']:.3f}", goal,
                      f"{r['ours_compile_s']:.2f} / {r['builtin_compile_s']:.2f}"])
     if markdown:

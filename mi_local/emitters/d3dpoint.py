@@ -1,0 +1,176 @@
+"""The Direct3D point light (``d3dpoint``): a point light with the lecture's
+distance attenuation ``1 / (k0 + k1 d + k2 d^2)`` and a range.
+
+The radiant intensity that arrives at distance d is
+``intensity / (k0 + k1 d + k2 d^2)``, and nothing beyond ``range``. With the
+default attenuation (0, 0, 1) and no range this is the built-in ``point``
+(the same image to float rounding).
+
+.. list-table::
+   :header-rows: 1
+
+   * - Parameter
+     - Type
+     - Default
+     - Meaning
+   * - ``intensity``
+     - spectrum
+     - 1
+     - radiant intensity (W/sr); not spatially varying. Exposed, differentiable.
+   * - ``position``
+     - point
+     - (0, 0, 0)
+     - the light's position; use either ``position`` or ``to_world``, not both.
+       Exposed (opaque).
+   * - ``to_world``
+     - transform
+     - identity
+     - the light sits at ``to_world``'s translation
+   * - ``attenuation``
+     - three floats
+     - "0, 0, 1"
+     - k0, k1, k2 >= 0, not all zero. Exposed as an opaque 3-vector.
+   * - ``range``
+     - float > 0
+     - inf
+     - beyond this distance the light contributes nothing. Exposed (opaque).
+
+Works under ``path``, ``direct``, ``volpath``, ``ptracer``, ``prb`` and ``whitted``.
+``sample_ray`` (used by light tracers such as ``ptracer``) emits the light's
+full power uniformly; the distance factor cannot be applied there, because an
+emitter does not know how far an emitted ray will travel. Light tracing
+therefore sees the inverse-square law (and no range) whatever ``attenuation``
+and ``range`` say; the integrators that sample the light from the surface
+(``path``, ``direct``, ``volpath``, ``whitted``) see the D3D attenuation.
+
+.. code-block:: xml
+
+    <emitter type="d3dpoint">
+        <point name="position" value="0, 4, 0"/>
+        <rgb name="intensity" value="10"/>
+        <string name="attenuation" value="1, 0.1, 0.5"/>
+        <float name="range" value="8"/>
+    </emitter>
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+
+from mi_local.emitters._attenuation import (
+    Attenuated,
+    eval_intensity,
+    sample_wavelengths,
+)
+from mi_local.params import ParameterError, check_float
+from mi_local.plugin import EmitterPlugin
+
+
+def read_position(props: mi.Properties, name: str, world_transform) -> list[float]:
+    """``position`` (exclusive with ``to_world``) or the translation of ``to_world``."""
+    if "position" in props:
+        if "to_world" in props:
+            raise ParameterError(
+                name, "position", "and 'to_world' cannot both be given; use one of them"
+            )
+        raw = props.get("position")
+        try:
+            p = [float(raw[i]) for i in range(3)]
+        except (TypeError, IndexError, ValueError):
+            raise ParameterError(name, "position", f"must be a point (got {raw!r})") from None
+    else:
+        t = world_transform.translation()
+        p = [float(dr.ravel(t[i])[0]) for i in range(3)]
+    for v in p:
+        check_float(name, "position", v)
+    return p
+
+
+class D3DPoint(Attenuated, EmitterPlugin):
+    NAME = "d3dpoint"
+
+    def __init__(self, props: mi.Properties):
+        self.m_position_scalar = read_position(props, self.NAME, self.world_transform())
+        self.m_position = mi.Point3f(*self.m_position_scalar)
+        dr.make_opaque(self.m_position)
+        self.m_intensity = props.get_emissive_texture("intensity", 1.0)
+        if self.m_intensity.is_spatially_varying():
+            raise ParameterError(self.NAME, "intensity", "cannot be spatially varying")
+        self._init_attenuation(props)
+        self.m_flags = mi.EmitterFlags.DeltaPosition
+        self.m_needs_sample_3 = False
+
+    # ----------------------------------------------------------- parameters
+
+    def traverse(self, callback):
+        callback.put("position", self.m_position, mi.ParamFlags.NonDifferentiable)
+        callback.put("intensity", self.m_intensity, mi.ParamFlags.Differentiable)
+        self._traverse_attenuation(callback)
+
+    def parameters_changed(self, keys):
+        self.m_position_scalar = [float(dr.ravel(self.m_position[i])[0]) for i in range(3)]
+        for v in self.m_position_scalar:
+            check_float(self.NAME, "position", v)
+        dr.make_opaque(self.m_position)
+        self._attenuation_changed()
+
+    # ------------------------------------------------------------- sampling
+
+    def sample_ray(self, time, sample1, sample2, sample3, active=True):
+        wavelengths, weight = sample_wavelengths(
+            self.m_intensity, dr.zeros(mi.SurfaceInteraction3f), sample1, active
+        )
+        d = mi.warp.square_to_uniform_sphere(sample3)  # the direction sample, as in `point`
+        ray = mi.Ray3f(self.m_position, d, time, wavelengths)
+        return ray, dr.select(active, weight * (4.0 * dr.pi), 0.0)
+
+    def sample_direction(self, it, sample, active=True):
+        ds = dr.zeros(mi.DirectionSample3f)
+        ds.p = self.m_position
+        ds.n = mi.Normal3f(0.0)
+        ds.uv = mi.Point2f(0.0)
+        ds.time = it.time
+        ds.pdf = mi.Float(1.0)
+        ds.delta = mi.Bool(True)
+        ds.emitter = mi.EmitterPtr(self)
+        d = ds.p - it.p
+        dist2 = dr.squared_norm(d)
+        ds.dist = dr.sqrt(dist2)
+        ds.d = d * dr.rsqrt(dist2)
+        value = eval_intensity(self.m_intensity, it, active) * self._attenuation(dist2)
+        return ds, dr.select(active, value, 0.0)
+
+    def pdf_direction(self, it, ds, active=True):
+        return mi.Float(0.0)
+
+    def eval_direction(self, it, ds, active=True):
+        dist2 = dr.squared_norm(ds.p - it.p)
+        value = eval_intensity(self.m_intensity, it, active) * self._attenuation(dist2)
+        return dr.select(active, value, 0.0)
+
+    def sample_position(self, time, sample, active=True):
+        ps = dr.zeros(mi.PositionSample3f)
+        ps.p = self.m_position
+        ps.time = time
+        ps.pdf = mi.Float(1.0)
+        ps.delta = mi.Bool(True)
+        return ps, dr.select(active, mi.Float(1.0), 0.0)
+
+    def pdf_position(self, ps, active=True):
+        return dr.select(active, mi.Float(1.0), 0.0)
+
+    def sample_wavelengths(self, si, sample, active=True):
+        return sample_wavelengths(self.m_intensity, si, sample, active)
+
+    def eval(self, si, active=True):
+        return mi.Spectrum(0.0)
+
+    def bbox(self):
+        return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(*self.m_position_scalar))
+
+    def to_string(self) -> str:
+        return (
+            f"D3DPoint[position={self.m_position_scalar}, intensity={self.m_intensity}, "
+            f"{self._attenuation_string()}]"
+        )

@@ -1,0 +1,221 @@
+"""The Direct3D 9 spotlight (``d3dspot``): a point light restricted to a cone,
+with the lecture's spot factor and distance attenuation.
+
+The radiant intensity toward a point at distance d is
+``intensity * Spot(rho) / (k0 + k1 d + k2 d^2)`` (0 beyond ``range``), with rho the
+cosine of the angle between the spot axis (local +z of ``to_world``) and the
+direction from the light to the point, and
+
+* ``Spot = 1`` for ``rho > cos(theta/2)`` (the inner cone),
+* ``Spot = 0`` for ``rho <= cos(phi/2)`` (outside the outer cone),
+* ``Spot = ((rho - cos(phi/2)) / (cos(theta/2) - cos(phi/2)))^falloff`` between.
+
+``falloff = 0`` is 1 everywhere inside the outer cone; ``theta == phi`` is a
+hard edge. The physical counterpart is the built-in ``spot`` with
+``cutoff_angle = phi/2`` and ``beam_width = theta/2``, whose transition is
+linear in the *angle* instead (see ``scenes/spot_ref.xml``); the two agree
+inside the inner cone and outside the outer one.
+
+.. list-table::
+   :header-rows: 1
+
+   * - Parameter
+     - Type
+     - Default
+     - Meaning
+   * - ``intensity``
+     - spectrum
+     - 1
+     - radiant intensity (W/sr) on the axis; not spatially varying. Exposed,
+       differentiable.
+   * - ``to_world``
+     - transform
+     - identity
+     - position and orientation (a ``look_at`` as for ``spot``: the light shines
+       along local +z). Exposed.
+   * - ``theta``
+     - float in (0, 180)
+     - 30
+     - the inner cone's full angle in degrees. Exposed (opaque).
+   * - ``phi``
+     - float in (0, 180), >= theta
+     - 40
+     - the outer cone's full angle in degrees (the defaults are those of
+       ``spot``: beam_width 15, cutoff_angle 20). Exposed (opaque).
+   * - ``falloff``
+     - float >= 0
+     - 1
+     - the exponent of the transition. Exposed (opaque).
+   * - ``attenuation``
+     - three floats
+     - "0, 0, 1"
+     - k0, k1, k2 >= 0, not all zero. Exposed as an opaque 3-vector.
+   * - ``range``
+     - float > 0
+     - inf
+     - beyond this distance the light contributes nothing. Exposed (opaque).
+
+Works under ``path``, ``direct``, ``volpath``, ``ptracer``, ``prb`` and ``whitted``.
+``sample_ray`` samples the outer cone uniformly and weights by the spot factor
+(exact); as for ``d3dpoint`` it cannot apply the distance attenuation, so light
+tracers see the inverse-square law and no range.
+
+.. code-block:: xml
+
+    <emitter type="d3dspot">
+        <transform name="to_world">
+            <lookat origin="0, 4, 0" target="0, 0, 0" up="0, 0, 1"/>
+        </transform>
+        <rgb name="intensity" value="20"/>
+        <float name="theta" value="20"/>
+        <float name="phi" value="40"/>
+        <float name="falloff" value="2"/>
+    </emitter>
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+
+from mi_local.emitters._attenuation import (
+    Attenuated,
+    cone_cosines,
+    eval_intensity,
+    sample_wavelengths,
+    spot_factor,
+)
+from mi_local.params import ParameterError, check_float, get_float, opaque, scalar
+from mi_local.plugin import EmitterPlugin
+
+
+def check_cone(plugin: str, theta: float, phi: float, falloff: float) -> None:
+    """Refuse cone angles outside (0, 180), phi < theta, and a bad falloff."""
+    for name, value in (("theta", theta), ("phi", phi)):
+        check_float(plugin, name, value)
+        if not 0.0 < value < 180.0:
+            raise ParameterError(plugin, name, f"must be in (0, 180) degrees (got {value})")
+    if phi < theta:
+        raise ParameterError(
+            plugin, "phi", f"(the outer cone, {phi}) must be >= theta (the inner cone, {theta})"
+        )
+    check_float(plugin, "falloff", falloff, minimum=0.0)
+
+
+class D3DSpot(Attenuated, EmitterPlugin):
+    NAME = "d3dspot"
+
+    def __init__(self, props: mi.Properties):
+        name = self.NAME
+        self.m_intensity = props.get_emissive_texture("intensity", 1.0)
+        if self.m_intensity.is_spatially_varying():
+            raise ParameterError(name, "intensity", "cannot be spatially varying")
+        theta = get_float(props, name, "theta", 30.0)
+        phi = get_float(props, name, "phi", 40.0)
+        falloff = get_float(props, name, "falloff", 1.0, minimum=0.0)
+        check_cone(name, theta, phi, falloff)
+        self.m_theta, self.m_phi, self.m_falloff = opaque(theta), opaque(phi), opaque(falloff)
+        self.m_to_world = mi.Transform4f(self.world_transform())
+        self._init_attenuation(props)
+        self._update()
+        self.m_flags = mi.EmitterFlags.DeltaPosition
+        self.m_needs_sample_3 = False
+
+    def _update(self) -> None:
+        theta, phi, falloff = scalar(self.m_theta), scalar(self.m_phi), scalar(self.m_falloff)
+        check_cone(self.NAME, theta, phi, falloff)
+        cos_inner, cos_outer = cone_cosines(theta, phi)
+        self.m_cos_inner, self.m_cos_outer = opaque(cos_inner), opaque(cos_outer)
+        self.m_to_local = self.m_to_world.inverse()
+        t = self.m_to_world.translation()
+        self.m_position_scalar = [float(dr.ravel(t[i])[0]) for i in range(3)]
+        dr.make_opaque(self.m_theta, self.m_phi, self.m_falloff, self.m_to_world, self.m_to_local)
+
+    # ----------------------------------------------------------- parameters
+
+    def traverse(self, callback):
+        callback.put("to_world", self.m_to_world, mi.ParamFlags.NonDifferentiable)
+        callback.put("intensity", self.m_intensity, mi.ParamFlags.Differentiable)
+        callback.put("theta", self.m_theta, mi.ParamFlags.NonDifferentiable)
+        callback.put("phi", self.m_phi, mi.ParamFlags.NonDifferentiable)
+        callback.put("falloff", self.m_falloff, mi.ParamFlags.NonDifferentiable)
+        self._traverse_attenuation(callback)
+
+    def parameters_changed(self, keys):
+        self._update()
+        self._attenuation_changed()
+
+    # ------------------------------------------------------------ the light
+
+    def _spot(self, local_dir):
+        """The spot factor of a direction in the light's frame (need not be unit)."""
+        rho = dr.normalize(local_dir).z
+        return spot_factor(rho, self.m_cos_inner, self.m_cos_outer, self.m_falloff)
+
+    def _radiant(self, it, p, active):
+        """(intensity * Spot * Atten toward it.p, the unit direction it -> light, dist)."""
+        d = mi.Vector3f(p - it.p)  # a Point3f difference stays a Point3f: `@` would translate it
+        dist2 = dr.squared_norm(d)
+        spot = self._spot(self.m_to_local @ (-d))
+        active = active & (spot > 0)
+        value = eval_intensity(self.m_intensity, it, active) * (spot * self._attenuation(dist2))
+        return dr.select(active, value, 0.0), d * dr.rsqrt(dist2), dr.sqrt(dist2)
+
+    def sample_ray(self, time, sample1, sample2, sample3, active=True):
+        cos_outer = self.m_cos_outer
+        local_dir = mi.warp.square_to_uniform_cone(sample2, cos_outer)
+        pdf = mi.warp.square_to_uniform_cone_pdf(local_dir, cos_outer)
+        wavelengths, weight = sample_wavelengths(
+            self.m_intensity, dr.zeros(mi.SurfaceInteraction3f), sample1, active
+        )
+        origin = self.m_to_world.translation()
+        ray = mi.Ray3f(origin, dr.normalize(self.m_to_world @ local_dir), time, wavelengths)
+        weight = weight * (self._spot(local_dir) / pdf)
+        return ray, dr.select(active & (pdf > 0), weight, 0.0)
+
+    def sample_direction(self, it, sample, active=True):
+        ds = dr.zeros(mi.DirectionSample3f)
+        ds.p = mi.Point3f(self.m_to_world.translation())
+        ds.n = mi.Normal3f(0.0)
+        ds.uv = mi.Point2f(0.0)
+        ds.time = it.time
+        ds.pdf = mi.Float(1.0)
+        ds.delta = mi.Bool(True)
+        ds.emitter = mi.EmitterPtr(self)
+        value, ds.d, ds.dist = self._radiant(it, ds.p, active)
+        return ds, value
+
+    def pdf_direction(self, it, ds, active=True):
+        return mi.Float(0.0)
+
+    def eval_direction(self, it, ds, active=True):
+        return self._radiant(it, ds.p, active)[0]
+
+    def sample_position(self, time, sample, active=True):
+        ps = dr.zeros(mi.PositionSample3f)
+        ps.p = mi.Point3f(self.m_to_world.translation())
+        ps.n = mi.Normal3f(dr.normalize(self.m_to_world @ mi.Vector3f(0, 0, 1)))
+        ps.uv = mi.Point2f(0.5)
+        ps.time = time
+        ps.pdf = mi.Float(1.0)
+        ps.delta = mi.Bool(True)
+        return ps, dr.select(active, mi.Float(1.0), 0.0)
+
+    def pdf_position(self, ps, active=True):
+        return dr.select(active, mi.Float(1.0), 0.0)
+
+    def sample_wavelengths(self, si, sample, active=True):
+        return sample_wavelengths(self.m_intensity, si, sample, active)
+
+    def eval(self, si, active=True):
+        return mi.Spectrum(0.0)
+
+    def bbox(self):
+        return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(*self.m_position_scalar))
+
+    def to_string(self) -> str:
+        return (
+            f"D3DSpot[position={self.m_position_scalar}, intensity={self.m_intensity}, "
+            f"theta={scalar(self.m_theta):g}, phi={scalar(self.m_phi):g}, "
+            f"falloff={scalar(self.m_falloff):g}, {self._attenuation_string()}]"
+        )

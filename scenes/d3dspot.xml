@@ -1,0 +1,60 @@
+<!-- d3dspot: the Direct3D 9 spotlight (inner cone theta, outer cone phi, falloff
+     exponent), rendered with `path`. Its physical counterpart with the same cones is
+     scenes/spot_ref.xml (the built-in `spot`, cutoff_angle = phi/2, beam_width =
+     theta/2, linear in angle between them). Needs mi_local.register(). -->
+<scene version="3.0.0">
+    <default name="spp" value="16"/>
+    <default name="res" value="128"/>
+    <default name="integrator" value="path"/>
+    <default name="theta" value="30"/>
+    <default name="phi" value="60"/>
+    <default name="falloff" value="1"/>
+
+    <integrator type="$integrator">
+        <integer name="max_depth" value="4"/>
+    </integrator>
+
+    <sensor type="perspective">
+        <float name="fov" value="40"/>
+        <transform name="to_world">
+            <lookat origin="0, 2, 6" target="0, 0, 0" up="0, 1, 0"/>
+        </transform>
+        <sampler type="independent">
+            <integer name="sample_count" value="$spp"/>
+        </sampler>
+        <film type="hdrfilm">
+            <integer name="width" value="$res"/>
+            <integer name="height" value="$res"/>
+            <rfilter type="box"/>
+        </film>
+    </sensor>
+
+    <emitter type="d3dspot">
+        <transform name="to_world">
+            <lookat origin="0, 4, 1" target="0, -1, 0" up="0, 0, 1"/>
+        </transform>
+        <rgb name="intensity" value="30, 30, 30"/>
+        <float name="theta" value="$theta"/>
+        <float name="phi" value="$phi"/>
+        <float name="falloff" value="$falloff"/>
+    </emitter>
+
+    <shape type="rectangle">
+        <transform name="to_world">
+            <scale value="4"/>
+            <rotate x="1" angle="-90"/>
+            <translate y="-1"/>
+        </transform>
+        <bsdf type="diffuse">
+            <rgb name="reflectance" value="0.6, 0.6, 0.6"/>
+        </bsdf>
+    </shape>
+
+    <shape type="sphere">
+        <point name="center" value="0.8, -0.4, -0.5"/>
+        <float name="radius" value="0.6"/>
+        <bsdf type="diffuse">
+            <rgb name="reflectance" value="0.7, 0.3, 0.2"/>
+        </bsdf>
+    </shape>
+</scene>
