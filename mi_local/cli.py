@@ -184,5 +184,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
 
 
+from mi_local.study.cli import add_report_command  # noqa: E402, I001
+EXTRA_COMMANDS.append(add_report_command)
+from mi_local.stability import add_stability_command  # noqa: E402, I001
+EXTRA_COMMANDS.append(add_stability_command)
+
+
 if __name__ == "__main__":
     sys.exit(main())

@@ -44,13 +44,31 @@ def expm1(x):
 
 
 # --------------------------------------------------------------------------
-# Angles measured without cancellation
+# Directions and angles measured without cancellation
 # --------------------------------------------------------------------------
 
 
+def finite_direction(v):
+    """True where every component of ``v`` is finite.
+
+    A NaN or inf direction reaching ``eval`` / ``pdf`` must give 0: a component
+    test alone (``cos > 0``) lets (NaN, 0, 0.5) or (0, 0, inf) through.
+    """
+    return dr.all(dr.isfinite(v))
+
+
 def one_minus_dot(a, b):
-    """1 - dot(a, b) for unit vectors, as |a - b|^2 / 2 (exact near a = b), in [0, 2]."""
-    return dr.clip(0.5 * dr.squared_norm(a - b), 0.0, 2.0)
+    """1 - cos(angle between a and b), exact near a = b and for any lengths, in [0, 2].
+
+    (|a - b|^2 - (|a| - |b|)^2) / (2 |a| |b|): the plain |a - b|^2 / 2 adds the
+    length error delta^2 / 2 of a non-unit input, which a lobe of p = 1e12 turns
+    into a factor exp(-p delta^2 / 2) = 0.6 for |a| = 1 + 1e-6 (stability table:
+    "unnormalised |w| = 1 +- 1e-6 p=1e12"). A zero vector gives 1 (no lobe).
+    """
+    na, nb = dr.norm(a), dr.norm(b)
+    num = dr.squared_norm(a - b) - dr.square(na - nb)
+    den = 2.0 * na * nb
+    return dr.clip(dr.select(den > 0, num / dr.select(den > 0, den, 1.0), 1.0), 0.0, 2.0)
 
 
 def one_minus_cos_theta(v):
@@ -115,9 +133,19 @@ def reflect_about(w, m):
     return dr.fma(2.0 * dr.dot(w, m), m, -w)
 
 
+def _unit_or_zero(v):
+    n2 = dr.squared_norm(v)
+    return v * dr.select(n2 > 0, dr.rsqrt(dr.select(n2 > 0, n2, 1.0)), 0.0)
+
+
 def half_vector(a, b):
-    """normalize(a + b) and a validity mask; the degenerate a = -b gives (0, 0, 1), False."""
-    h = a + b
+    """normalize(â + b̂) and a validity mask; the degenerate a = -b gives (0, 0, 1), False.
+
+    The inputs are normalized first: a length error delta of a shifts a + b by
+    ~delta / |a + b|, which a lobe of p = 1e12 sees (stability table:
+    "unnormalised |w| = 1 +- 1e-6 p=1e12").
+    """
+    h = _unit_or_zero(a) + _unit_or_zero(b)
     n2 = dr.squared_norm(h)
     ok = n2 > 1e-20
     return dr.select(ok, h * dr.rsqrt(dr.select(ok, n2, 1.0)), mi.Vector3f(0, 0, 1)), ok

@@ -157,7 +157,9 @@ class GlossyReflectionModel(BSDFPlugin):
     def _eval_pdf_impl(self, si, wo, active, has_d, has_s):
         cos_i = mi.Frame3f.cos_theta(si.wi)
         cos_o = mi.Frame3f.cos_theta(wo)
-        active = active & (cos_i > 0) & (cos_o > 0)
+        # non-finite directions give 0 (stability table: "NaN / inf direction at eval")
+        active = (active & (cos_i > 0) & (cos_o > 0)
+                  & lobes.finite_direction(si.wi) & lobes.finite_direction(wo))
         p_s = self._specular_probability(si, active, has_d, has_s)
         value = mi.Spectrum(0.0)
         pdf = mi.Float(0.0)
@@ -181,7 +183,7 @@ class GlossyReflectionModel(BSDFPlugin):
         has_d, has_s = self._enabled(ctx)
         if not (has_d or has_s):
             return bs, mi.Spectrum(0.0)
-        active = active & (mi.Frame3f.cos_theta(si.wi) > 0)
+        active = active & (mi.Frame3f.cos_theta(si.wi) > 0) & lobes.finite_direction(si.wi)
         bs.eta = 1.0
         if not has_s:  # the diffuse lobe alone: weight = k_d, exactly as `diffuse`
             bs.wo = mi.warp.square_to_cosine_hemisphere(sample2)

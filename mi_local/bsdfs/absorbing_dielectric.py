@@ -155,7 +155,9 @@ class AbsorbingDielectric(DielectricInterface):
         # An opaque interior (sigma_a = inf) ends the path: an invalid sample.
         dead = dr.all(atten == 0.0)
         bs.pdf = dr.select(dead, 0.0, bs.pdf)
-        return bs, dr.select(active, weight, 0.0)
+        # A lobe drawn with probability 0 (sample1 = R = 0, as at eta = 1) carries
+        # nothing: no weight without a pdf (stability table: "eta=1 samples").
+        return bs, dr.select(active & (bs.pdf > 0), weight, 0.0)
 
     def eval(self, ctx, si, wo, active=True):
         return mi.Spectrum(0.0)

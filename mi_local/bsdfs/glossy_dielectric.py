@@ -152,6 +152,8 @@ class GlossyDielectric(DielectricInterface):
     def _eval_pdf_impl(self, ctx, si, wo, active, atten):
         has_r, has_t = self._enabled(ctx)
         wi, p = si.wi, self.m_exponent
+        # non-finite directions give 0 (stability table: "NaN / inf direction at eval")
+        active = active & lobes.finite_direction(wi) & lobes.finite_direction(wo)
         cos_i = mi.Frame3f.cos_theta(si.wi)
         cos_o = mi.Frame3f.cos_theta(wo)
         same = active & (cos_i * cos_o > 0)

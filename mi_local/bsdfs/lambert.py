@@ -32,6 +32,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
+from mi_local import lobes
 from mi_local.params import check_texture
 from mi_local.plugin import BSDFPlugin
 
@@ -49,7 +50,7 @@ class Lambert(BSDFPlugin):
         bs = dr.zeros(mi.BSDFSample3f)
         if not ctx.is_enabled(mi.BSDFFlags.DiffuseReflection, 0):
             return bs, mi.Spectrum(0.0)
-        active = active & (mi.Frame3f.cos_theta(si.wi) > 0)
+        active = active & (mi.Frame3f.cos_theta(si.wi) > 0) & lobes.finite_direction(si.wi)
         bs.wo = mi.warp.square_to_cosine_hemisphere(sample2)
         bs.pdf = mi.warp.square_to_cosine_hemisphere_pdf(bs.wo)
         bs.eta = 1.0
@@ -60,7 +61,9 @@ class Lambert(BSDFPlugin):
 
     def _eval_pdf(self, si, wo, active):
         cos_i, cos_o = mi.Frame3f.cos_theta(si.wi), mi.Frame3f.cos_theta(wo)
-        active = active & (cos_i > 0) & (cos_o > 0)
+        # non-finite directions give 0 (stability table: "NaN / inf direction at eval")
+        active = (active & (cos_i > 0) & (cos_o > 0)
+                  & lobes.finite_direction(si.wi) & lobes.finite_direction(wo))
         value = self.m_reflectance.eval(si, active) * dr.inv_pi * cos_o
         pdf = mi.warp.square_to_cosine_hemisphere_pdf(wo)
         return dr.select(active, value, 0.0), dr.select(active, pdf, 0.0)

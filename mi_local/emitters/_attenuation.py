@@ -33,6 +33,11 @@ from mi_local.params import ParameterError, check_float, get_float, get_floats, 
 
 DEFAULT_ATTENUATION = "0, 0, 1"
 
+#: the largest finite float32: a light's value is clamped to it, never inf
+FLOAT_MAX = 3.4028234663852886e38
+#: the smallest normal float32: a squared distance below it counts as distance 0
+FLOAT_MIN = 1.1754943508222875e-38
+
 
 # --------------------------------------------------------------------------
 # The formulas
@@ -44,11 +49,35 @@ def attenuation(dist2, k, light_range):
 
     ``k`` is a 3-vector (k0, k1, k2) and ``light_range`` a float (``inf``: no range).
     The denominator is > 0 for every d > 0 because the coefficients are >= 0 and
-    not all zero; d = 0 with k0 = 0 gives inf, as the inverse-square law does.
+    not all zero; d = 0 with k0 = 0 (and any overflow) gives the largest finite
+    float, not inf. The lights give 0 at d = 0 anyway (see :func:`to_light`).
     """
     d = dr.sqrt(dist2)
     denom = dr.fma(k[2], dist2, dr.fma(k[1], d, k[0]))
-    return dr.select(d <= light_range, dr.rcp(denom), 0.0)
+    # 1/0 and overflow are clamped: inf would turn into NaN at the first "* 0"
+    # (stability table: "light at distance 0", "attenuation k2=1e-30 only")
+    return dr.select(d <= light_range, dr.minimum(dr.rcp(denom), FLOAT_MAX), 0.0)
+
+
+def to_light(d):
+    """(unit direction, distance, squared distance, valid) of the vector ``d`` toward a light.
+
+    At distance 0 (or a squared distance that under- or overflows float32) the
+    direction is undefined: ``valid`` is False and the direction is +z, a unit
+    vector, so that nothing downstream sees NaN (stability table: "light at
+    distance 0 from the point").
+    """
+    d = mi.Vector3f(d)
+    dist2 = dr.squared_norm(d)
+    valid = (dist2 >= FLOAT_MIN) & dr.isfinite(dist2)
+    safe2 = dr.select(valid, dist2, 1.0)
+    unit = dr.select(valid, d * dr.rsqrt(safe2), mi.Vector3f(0, 0, 1))
+    return unit, dr.select(valid, dr.sqrt(safe2), 0.0), safe2, valid
+
+
+def finite_value(value, valid):
+    """``value`` where ``valid``, else 0; clamped to the largest finite float."""
+    return dr.select(valid, dr.minimum(value, FLOAT_MAX), 0.0)
 
 
 def spot_factor(rho, cos_inner, cos_outer, falloff):

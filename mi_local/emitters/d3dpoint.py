@@ -61,9 +61,11 @@ import mitsuba as mi
 from mi_local.emitters._attenuation import (
     Attenuated,
     eval_intensity,
+    finite_value,
     sample_wavelengths,
+    to_light,
 )
-from mi_local.params import ParameterError, check_float
+from mi_local.params import ParameterError, check_float, check_texture
 from mi_local.plugin import EmitterPlugin
 
 
@@ -97,6 +99,8 @@ class D3DPoint(Attenuated, EmitterPlugin):
         self.m_intensity = props.get_emissive_texture("intensity", 1.0)
         if self.m_intensity.is_spatially_varying():
             raise ParameterError(self.NAME, "intensity", "cannot be spatially varying")
+        # NaN / inf refused naming the parameter (stability table: "intensity=nan refused")
+        check_texture(self.NAME, "intensity", self.m_intensity)
         self._init_attenuation(props)
         self.m_flags = mi.EmitterFlags.DeltaPosition
         self.m_needs_sample_3 = False
@@ -134,20 +138,18 @@ class D3DPoint(Attenuated, EmitterPlugin):
         ds.pdf = mi.Float(1.0)
         ds.delta = mi.Bool(True)
         ds.emitter = mi.EmitterPtr(self)
-        d = ds.p - it.p
-        dist2 = dr.squared_norm(d)
-        ds.dist = dr.sqrt(dist2)
-        ds.d = d * dr.rsqrt(dist2)
+        ds.d, ds.dist, dist2, valid = to_light(ds.p - it.p)
+        ds.pdf = dr.select(valid, 1.0, 0.0)  # the light at the point: no sample
         value = eval_intensity(self.m_intensity, it, active) * self._attenuation(dist2)
-        return ds, dr.select(active, value, 0.0)
+        return ds, finite_value(value, active & valid)
 
     def pdf_direction(self, it, ds, active=True):
         return mi.Float(0.0)
 
     def eval_direction(self, it, ds, active=True):
-        dist2 = dr.squared_norm(ds.p - it.p)
+        _, _, dist2, valid = to_light(ds.p - it.p)
         value = eval_intensity(self.m_intensity, it, active) * self._attenuation(dist2)
-        return dr.select(active, value, 0.0)
+        return finite_value(value, active & valid)
 
     def sample_position(self, time, sample, active=True):
         ps = dr.zeros(mi.PositionSample3f)

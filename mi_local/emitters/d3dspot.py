@@ -82,10 +82,12 @@ from mi_local.emitters._attenuation import (
     Attenuated,
     cone_cosines,
     eval_intensity,
+    finite_value,
     sample_wavelengths,
     spot_factor,
+    to_light,
 )
-from mi_local.params import ParameterError, check_float, get_float, opaque, scalar
+from mi_local.params import ParameterError, check_float, check_texture, get_float, opaque, scalar
 from mi_local.plugin import EmitterPlugin
 
 
@@ -110,6 +112,8 @@ class D3DSpot(Attenuated, EmitterPlugin):
         self.m_intensity = props.get_emissive_texture("intensity", 1.0)
         if self.m_intensity.is_spatially_varying():
             raise ParameterError(name, "intensity", "cannot be spatially varying")
+        # NaN / inf refused naming the parameter (stability table: "intensity=nan refused")
+        check_texture(self.NAME, "intensity", self.m_intensity)
         theta = get_float(props, name, "theta", 30.0)
         phi = get_float(props, name, "phi", 40.0)
         falloff = get_float(props, name, "falloff", 1.0, minimum=0.0)
@@ -154,12 +158,12 @@ class D3DSpot(Attenuated, EmitterPlugin):
 
     def _radiant(self, it, p, active):
         """(intensity * Spot * Atten toward it.p, the unit direction it -> light, dist)."""
-        d = mi.Vector3f(p - it.p)  # a Point3f difference stays a Point3f: `@` would translate it
-        dist2 = dr.squared_norm(d)
-        spot = self._spot(self.m_to_local @ (-d))
-        active = active & (spot > 0)
+        # a Vector3f: a Point3f difference stays a Point3f, and `@` would translate it
+        unit, dist, dist2, valid = to_light(mi.Vector3f(p - it.p))
+        spot = self._spot(self.m_to_local @ (-unit))
+        active = active & valid & (spot > 0)
         value = eval_intensity(self.m_intensity, it, active) * (spot * self._attenuation(dist2))
-        return dr.select(active, value, 0.0), d * dr.rsqrt(dist2), dr.sqrt(dist2)
+        return finite_value(value, active), unit, dist
 
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
         cos_outer = self.m_cos_outer
@@ -183,6 +187,7 @@ class D3DSpot(Attenuated, EmitterPlugin):
         ds.delta = mi.Bool(True)
         ds.emitter = mi.EmitterPtr(self)
         value, ds.d, ds.dist = self._radiant(it, ds.p, active)
+        ds.pdf = dr.select(ds.dist > 0, 1.0, 0.0)  # the light at the point: no sample
         return ds, value
 
     def pdf_direction(self, it, ds, active=True):

@@ -90,7 +90,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mi_local.params import ParameterError, get_choice, is_constant_zero, warn
+from mi_local.params import ParameterError, check_texture, get_choice, is_constant_zero, warn
 from mi_local.plugin import IntegratorPlugin
 
 SHADINGS = ("phong", "gouraud", "flat")
@@ -136,6 +136,8 @@ class Whitted(IntegratorPlugin):
                 raise
         if self.m_ambient.is_spatially_varying():
             raise ParameterError(self.NAME, "ambient", "must be a spectrum, not a spatial texture")
+        # NaN / inf refused naming the parameter (stability table: "ambient=nan refused")
+        check_texture(self.NAME, "ambient", self.m_ambient)
         self.m_shadows = bool(props.get("shadows", True))
         self.m_shading = get_choice(props, self.NAME, "shading", "phong", SHADINGS)
         self.m_max_depth = _get_int(props, "max_depth", 8, -1)

@@ -1,0 +1,33 @@
+"""Lights: the Direct3D 9 spotlight against Mitsuba's spot.
+
+``d3dspot`` (scenes/d3dspot.xml: inner cone theta = 30 deg, outer cone
+phi = 60 deg, falloff exponent 1; the smooth-step is in cos(angle)) against the
+built-in ``spot`` with the same cones (scenes/spot_ref.xml: cutoff 30 deg,
+beam width 15 deg, falloff linear in angle), both under ``path``. Inside the
+inner and outside the outer cone the two agree; the bias comes from the
+penumbra's different interpolation.
+"""
+
+from __future__ import annotations
+
+from mi_local.study.runner import Budget, Experiment, Group, Pair, Setup
+
+ORDER = 50
+
+
+def spec(budget: Budget) -> Experiment:
+    pair = Pair("d3dspot vs spot", Setup("d3dspot (path)", scene="d3dspot.xml"),
+                Setup("spot (path)", scene="spot_ref.xml"))
+    return Experiment(
+        name="lights", title="Lights: d3dspot against spot",
+        description=__doc__.split("\n\n", 1)[1].replace("\n", " ").strip(),
+        groups=[Group("spot", "d3dspot (theta 30, phi 60, falloff 1) vs spot", [pair])],
+    )
+
+
+if __name__ == "__main__":
+    from pathlib import Path
+
+    from mi_local.study.cli import experiment_main
+
+    raise SystemExit(experiment_main(Path(__file__).stem))

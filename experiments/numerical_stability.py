@@ -1,0 +1,91 @@
+"""Numerical stability: the plugins at stiff and extreme settings (issue 6).
+
+Two parts. The table of :mod:`mi_local.stability` runs every stiff case
+(exponents up to 1e12, grazing and degenerate directions, index ratios from
+1 to 1e3 and their inverses, optical depths up to inf, hard-edged and 180-degree
+spotlights, attenuation coefficients of 1e-30 and 1e30, NaN and inf input)
+through every plugin it concerns, and checks that outputs are finite, agree
+with a float64 reference and with each other (weight = eval / pdf), and that
+bad parameters are refused by name; ``mi-local stability`` prints it. The
+renders below put the extreme settings through the whole pipeline
+(material_preview.xml under ``path``) next to their limits: an absorption of
+1e6 must give the same image as an opaque interior (sigma_a = inf), a glossy
+dielectric at p = 1e6 must approach the smooth ``dielectric``, and Phong at
+p = 1e6 approaches a mirror (``conductor``) dimmed by its energy
+normalization's cos(theta_i).
+"""
+
+from __future__ import annotations
+
+import math
+
+from mi_local.study.runner import Budget, Experiment, Group, Pair, Setup
+
+ORDER = 95
+
+#: (pair name, extreme setting, its limit): rendered as empirical vs reference
+LIMITS = [
+    ("absorbingdielectric sigma_a = 1e6 vs inf",
+     {"type": "absorbingdielectric", "sigma_a": 1e6},
+     {"type": "absorbingdielectric", "sigma_a": math.inf}),
+    ("glossydielectric p = 1e6 vs dielectric",
+     {"type": "glossydielectric", "exponent": 1e6},
+     {"type": "dielectric"}),
+    ("phong p = 1e6 (k_d = 0, k_s = 1) vs conductor (mirror)",
+     {"type": "phong", "exponent": 1e6, "diffuse_reflectance": 0.0,
+      "specular_reflectance": 1.0},
+     {"type": "conductor", "material": "none"}),
+]
+
+
+def spec(budget: Budget) -> Experiment:
+    pairs = [Pair(name, Setup(extreme["type"] + " (extreme)", overrides={"material": extreme}),
+                  Setup(limit["type"] + " (limit)", overrides={"material": limit}))
+             for name, extreme, limit in LIMITS]
+    return Experiment(
+        name="numerical_stability",
+        title="Numerical stability: extreme settings against their limits",
+        description=__doc__.split("\n\n", 1)[1].replace("\n", " ").strip(),
+        groups=[Group("limits", "extreme settings vs their limits, material_preview.xml "
+                      "under path", pairs,
+                      note="The stability table itself: `mi-local stability` "
+                           "(stability.md / .csv / .json beside this report when the "
+                           "experiment runs alone).")],
+    )
+
+
+def table(quick: bool = True) -> list[dict]:
+    """The rows of the stability table (``quick``: without its renders)."""
+    from mi_local import stability
+
+    return stability.run(quick=quick)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the experiment through the shared runner, then write the table beside it."""
+    import argparse
+    import sys
+    from pathlib import Path
+
+    from mi_local import stability
+    from mi_local.study.cli import experiment_main
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    name = Path(__file__).stem
+    known = argparse.ArgumentParser(add_help=False)
+    known.add_argument("--out", default=f"report_{name}")
+    known.add_argument("--full", action="store_true")
+    known.add_argument("-h", "--help", action="store_true")
+    opts, _ = known.parse_known_args(argv)
+    status = experiment_main(name, argv)
+    if status != 0 or opts.help:
+        return status
+    rows = table(quick=not opts.full)
+    print(stability.format_table(rows))
+    for path in stability.write(rows, opts.out):
+        print(path)
+    return 0 if all(r["passed"] for r in rows) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,39 @@
+"""Shading modes: flat, Gouraud and Phong shading against tessellation.
+
+The same sphere as icospheres of 80 (scenes/shading_lowpoly.xml) and 1280
+triangles (scenes/shading_highpoly.xml) under ``whitted`` with
+``shading = flat | gouraud | phong``, each against the 5120-triangle sphere
+shaded per pixel (scenes/shading_reference.xml). The sweep coordinate is the
+triangle count; the convergence plots give error against time.
+"""
+
+from __future__ import annotations
+
+from mi_local.study.runner import Budget, Experiment, Group, Pair, Setup
+
+ORDER = 70
+LEVELS = {"shading_lowpoly.xml": 80.0, "shading_highpoly.xml": 1280.0}
+
+
+def spec(budget: Budget) -> Experiment:
+    reference = Setup("5120 triangles, phong shading", scene="shading_reference.xml")
+    groups = []
+    for mode in ("flat", "gouraud", "phong"):
+        pairs = [Pair(f"{mode}, {n:g} triangles",
+                      Setup(f"{mode} shading", scene=scene, defines={"shading": mode}),
+                      reference, x=n) for scene, n in LEVELS.items()]
+        groups.append(Group(f"shading_{mode}", f"{mode} shading vs the fine sphere", pairs,
+                            sweep="triangles"))
+    return Experiment(
+        name="shading_modes", title="Shading modes against tessellation level",
+        description=__doc__.split("\n\n", 1)[1].replace("\n", " ").strip(),
+        groups=groups,
+    )
+
+
+if __name__ == "__main__":
+    from pathlib import Path
+
+    from mi_local.study.cli import experiment_main
+
+    raise SystemExit(experiment_main(Path(__file__).stem))

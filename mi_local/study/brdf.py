@@ -1,0 +1,217 @@
+"""BRDF-space measurements that need no rendering, through the plugins' own ``eval``.
+
+* :func:`inplane_slice`: f cos(theta_o) in the plane of incidence;
+* :func:`directional_albedo`: the integral of f cos(theta_o) over the
+  hemisphere, estimated as the mean of eval/pdf at the plugin's own samples;
+* :func:`fit_mapping`: the roughness alpha of a microfacet BRDF (F = 1
+  ``roughconductor``) closest to a normalized Phong / Blinn-Phong lobe of
+  exponent p, by least squares in BRDF space. The error is the cube-root
+  weighted L2 of Ngan et al. 2005, sum (cbrt(f_e cos) - cbrt(f_m cos))^2, over
+  a MERL-like Rusinkiewicz grid (theta_h spaced quadratically so that narrow
+  lobes are resolved; theta_i, theta_o <= 80 deg). The grid of alphas is evaluated once per distribution;
+  each exponent then costs one plugin evaluation, and a parabola through the
+  three best grid points (in log alpha) refines the minimum.
+
+Parameters that a fit varies (``exponent``, ``alpha``) are changed in place
+through ``mi.traverse``: one kernel per plugin, no recompilation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+
+def walter_alpha(p) -> np.ndarray:
+    """Walter et al. 2007: Beckmann alpha = sqrt(2 / (p + 2)) for a Blinn-Phong exponent."""
+    return np.sqrt(2.0 / (np.asarray(p, dtype=float) + 2.0))
+
+
+def _si(wi: np.ndarray):
+    n = len(wi)
+    si = dr.zeros(mi.SurfaceInteraction3f, n)
+    si.wi = mi.Vector3f(*(np.ascontiguousarray(wi[:, k], np.float32) for k in range(3)))
+    si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
+    si.n = mi.Normal3f(0, 0, 1)
+    si.uv = mi.Point2f(0.5, 0.5)
+    return si
+
+
+def _vec(a: np.ndarray) -> mi.Vector3f:
+    return mi.Vector3f(*(np.ascontiguousarray(a[:, k], np.float32) for k in range(3)))
+
+
+def eval_cos(bsdf, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
+    """(N, 3) values of ``bsdf.eval`` = f(wi, wo) cos(theta_o) for paired (N, 3) directions."""
+    value = bsdf.eval(mi.BSDFContext(), _si(wi), _vec(wo))
+    return np.array(value, dtype=np.float64).T.reshape(len(wi), -1)
+
+
+def set_param(bsdf, name: str, value: float) -> None:
+    """Change ``name`` (or ``name.value``) of a loaded plugin in place."""
+    params = mi.traverse(bsdf)
+    key = name if name in params else f"{name}.value"
+    params[key] = value
+    params.update()
+
+
+def inplane_slice(bsdf, theta_i_deg: float, n: int = 361) -> tuple[np.ndarray, np.ndarray]:
+    """(theta_o in degrees, signed, -90..90; channel-mean f cos(theta_o)).
+
+    theta_o < 0 is the mirror side (wo.x < 0 for wi.x > 0).
+    """
+    ti = math.radians(theta_i_deg)
+    to = np.linspace(-89.5, 89.5, n)
+    r = np.radians(to)
+    wi = np.tile([math.sin(ti), 0.0, math.cos(ti)], (n, 1))
+    wo = np.stack([np.sin(r), np.zeros(n), np.cos(r)], axis=1)
+    return to, eval_cos(bsdf, wi, wo).mean(axis=1)
+
+
+def directional_albedo(bsdf, thetas_deg: Sequence[float], n: int = 1 << 16,
+                       seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(albedo, standard error) per incidence angle: mean of eval/pdf at the plugin's samples."""
+    rng = np.random.default_rng(seed)
+    ctx = mi.BSDFContext()
+    means, ses = [], []
+    for theta in thetas_deg:
+        t = math.radians(theta)
+        wi = np.tile([math.sin(t), 0.0, math.cos(t)], (n, 1))
+        u = rng.random((3, n)).astype(np.float32)
+        si = _si(wi)
+        bs, _ = bsdf.sample(ctx, si, mi.Float(u[0]), mi.Point2f(u[1], u[2]))
+        value, pdf = bsdf.eval_pdf(ctx, si, bs.wo)
+        v = np.array(value, dtype=np.float64).T.reshape(n, -1).mean(axis=1)
+        p = np.array(pdf, dtype=np.float64)
+        w = np.where(p > 0, v / np.where(p > 0, p, 1.0), 0.0)
+        means.append(float(w.mean()))
+        ses.append(float(w.std(ddof=1) / math.sqrt(n)))
+    return np.array(means), np.array(ses)
+
+
+def rusinkiewicz_grid(n_h: int, n_d: int, n_phi: int,
+                      max_theta_deg: float = 80.0) -> tuple[np.ndarray, np.ndarray]:
+    """(wi, wo) pairs on a MERL-like (theta_h, theta_d, phi_d) grid.
+
+    Pairs with theta_i or theta_o beyond ``max_theta_deg`` are dropped: there the
+    microfacet 1 / (cos_i cos_o) factor diverges and, under an unweighted sum,
+    a few grazing cells would decide the fit (measured BRDF data is also least
+    reliable there).
+    """
+    th = (((np.arange(n_h) + 0.5) / n_h) ** 2) * (math.pi / 2)
+    td = (np.arange(n_d) + 0.5) / n_d * (math.pi / 2)
+    pd = (np.arange(n_phi) + 0.5) / n_phi * math.pi  # isotropy + reciprocity: half a circle
+    th, td, pd = (a.ravel() for a in np.meshgrid(th, td, pd, indexing="ij"))
+    d = np.stack([np.sin(td) * np.cos(pd), np.sin(td) * np.sin(pd), np.cos(td)], axis=1)
+    d_mirror = d * np.array([-1.0, -1.0, 1.0])  # reflect about h: the other direction
+
+    def rot_y(v):  # the half vector h = (sin th, 0, cos th) replaces the z axis
+        c, s = np.cos(th), np.sin(th)
+        return np.stack([c * v[:, 0] + s * v[:, 2], v[:, 1], -s * v[:, 0] + c * v[:, 2]], axis=1)
+
+    wi, wo = rot_y(d), rot_y(d_mirror)
+    c = math.cos(math.radians(max_theta_deg))
+    keep = (wi[:, 2] > c) & (wo[:, 2] > c)
+    return wi[keep], wo[keep]
+
+
+def empirical_dict(model: str, p: float) -> dict:
+    """A pure-lobe, energy-normalized model (k_d = 0, k_s = 1) for the mapping fit."""
+    return {"type": model, "diffuse_reflectance": 0.0, "specular_reflectance": 1.0,
+            "exponent": float(p), "normalization": "energy"}
+
+
+def microfacet_dict(distribution: str, alpha: float) -> dict:
+    """The F = 1 rough conductor that the lobe is fitted to."""
+    return {"type": "roughconductor", "material": "none", "distribution": distribution,
+            "alpha": float(alpha)}
+
+
+def fit_mapping(models: Sequence[str], distributions: Sequence[str], ps: Sequence[float],
+                grid: tuple[int, int, int] = (48, 16, 16), n_alpha: int = 96,
+                alpha_range: tuple[float, float] = (1e-3, 1.5), progress=None) -> dict:
+    """Fitted alpha(p) for each (model, distribution); see the module docstring.
+
+    Returns ``{"p": [...], "walter": [...], "fits": {"phong/beckmann": {"alpha": [...],
+    "residual": [...]}, ...}}``; ``residual`` is the RMS cube-root error at the optimum
+    relative to the RMS of the empirical lobe's cube root (0 = identical).
+    """
+    wi, wo = rusinkiewicz_grid(*grid)
+    alphas = np.geomspace(alpha_range[0], alpha_range[1], n_alpha)
+    log_a = np.log(alphas)
+    out: dict = {"p": [float(p) for p in ps], "walter": walter_alpha(ps).tolist(), "fits": {},
+                 "grid": list(grid), "n_directions": int(len(wi)), "n_alpha": n_alpha}
+    for dist in distributions:
+        ref = mi.load_dict(microfacet_dict(dist, alphas[0]))
+        table = np.empty((n_alpha, len(wi)))
+        for i, a in enumerate(alphas):
+            set_param(ref, "alpha", float(a))
+            table[i] = np.cbrt(eval_cos(ref, wi, wo)[:, 0])
+        for model in models:
+            emp = mi.load_dict(empirical_dict(model, ps[0]))
+            fit_a, resid = [], []
+            for p in ps:
+                set_param(emp, "exponent", float(p))
+                e = np.cbrt(eval_cos(emp, wi, wo)[:, 0])
+                err = ((table - e) ** 2).mean(axis=1)
+                k = int(np.clip(np.argmin(err), 1, n_alpha - 2))
+                y0, y1, y2 = err[k - 1:k + 2]
+                denom = y0 - 2 * y1 + y2
+                shift = 0.5 * (y0 - y2) / denom if denom > 0 else 0.0
+                la = log_a[k] + float(np.clip(shift, -1, 1)) * (log_a[1] - log_a[0])
+                fit_a.append(float(math.exp(la)))
+                resid.append(float(math.sqrt(max(err.min(), 0.0)) /
+                                   max(math.sqrt((e**2).mean()), 1e-30)))
+                if progress is not None:
+                    progress()
+            out["fits"][f"{model}/{dist}"] = {"alpha": fit_a, "residual": resid}
+    return out
+
+
+def mapping_alpha(mapping: dict, model: str, distribution: str, p: float) -> float:
+    """Fitted alpha at ``p`` (log-log interpolation of the table)."""
+    ps = np.log(np.asarray(mapping["p"]))
+    a = np.log(np.asarray(mapping["fits"][f"{model}/{distribution}"]["alpha"]))
+    return float(np.exp(np.interp(math.log(p), ps, a)))
+
+
+def mapping_csv(mapping: dict) -> str:
+    keys = list(mapping["fits"])
+    lines = ["p,walter_alpha," + ",".join(f"alpha_{k.replace('/', '_')}" for k in keys)
+             + "," + ",".join(f"residual_{k.replace('/', '_')}" for k in keys)]
+    for i, p in enumerate(mapping["p"]):
+        row = [f"{p:.6g}", f"{mapping['walter'][i]:.6g}"]
+        row += [f"{mapping['fits'][k]['alpha'][i]:.6g}" for k in keys]
+        row += [f"{mapping['fits'][k]['residual'][i]:.4g}" for k in keys]
+        lines.append(",".join(row))
+    return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------ plots
+
+def plot_slices(fig, panels: list[dict], incidences: Sequence[float]) -> None:
+    """One polar panel per entry ``{"title", "curves": {theta_i: (to, emp, ref)}}``."""
+    import matplotlib.pyplot as plt
+
+    cols = min(len(panels), 3)
+    rows = math.ceil(len(panels) / cols)
+    colors = plt.cm.viridis(np.linspace(0, 0.9, len(incidences)))
+    for k, panel in enumerate(panels):
+        ax = fig.add_subplot(rows, cols, k + 1, projection="polar")
+        ax.set_theta_zero_location("N")
+        ax.set_thetamin(-90)
+        ax.set_thetamax(90)
+        peak = max(max(np.max(c[1]), np.max(c[2])) for c in panel["curves"].values()) or 1.0
+        for color, ti in zip(colors, incidences, strict=True):
+            to, emp, ref = panel["curves"][ti]
+            ax.plot(np.radians(to), emp / peak, color=color, lw=1.2, label=f"{ti:g} deg")
+            ax.plot(np.radians(to), ref / peak, color=color, lw=1.0, ls="--")
+        ax.set_title(panel["title"], fontsize=8)
+        ax.tick_params(labelsize=6)
+        if k == 0:
+            ax.legend(fontsize=6, loc="lower left", title="theta_i (solid: empirical, "
+                      "dashed: physical)", title_fontsize=6)

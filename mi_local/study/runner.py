@@ -1,0 +1,543 @@
+"""The one runner behind every experiment: declarations in, measured results out.
+
+An experiment script (``experiments/NAME.py``) defines ``spec(budget) ->
+Experiment``: which scenes, which model pairs, which sweeps, which BRDF-space
+plots. Everything else happens here, once:
+
+* **planning**: each pair needs its two models' converged images (``ref_spp``)
+  and a ladder of renders at spp = 1, 2, 4, ..., ``ladder_max``; renders are
+  deduplicated by their cache key, so a reference shared by several pairs is
+  rendered once;
+* **rendering**: setups that share a structure (scene, overrides, defines) are
+  loaded once; a sweep changes their parameters in place through
+  ``mi.traverse`` + ``update()`` (the plugins expose opaque values), so no step
+  recompiles. Before a structure's first render the kernel is compiled by a
+  1-spp warm-up whose extra cost is kept apart as its compile time; every timed
+  render ends with ``dr.sync_thread()`` (:mod:`mi_local.render`);
+* **caching**: every render goes to :class:`~mi_local.study.cache.RenderCache`
+  as soon as it is done, so an interrupted run resumes where it stopped;
+* **reduction**: metrics (:mod:`mi_local.metrics`), convergence
+  (:mod:`mi_local.study.convergence`), BRDF space (:mod:`mi_local.study.brdf`)
+  and figures; :mod:`mi_local.study.report` lays them out.
+
+Both sides of a pair use the same seeds, so models that compute the same thing
+the same way (``lambert`` and ``diffuse``) give identical pixels.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from mi_local import metrics
+from mi_local.study import brdf, convergence, scenes
+from mi_local.study.cache import RenderCache, make_key
+
+# ------------------------------------------------------------------ budgets
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How much work a mode does. Experiments may read it to size their sweeps."""
+
+    name: str
+    res: int  # image width = height
+    ref_spp: int  # converged images (both sides of a pair)
+    ladder_max: int  # convergence ladder 1, 2, 4, ..., ladder_max
+    fit_grid: tuple[int, int, int]  # Rusinkiewicz grid of the mapping fit
+    fit_alphas: int
+    albedo_samples: int
+    full: bool = False
+
+    def ladder(self) -> list[int]:
+        return [2**k for k in range(int(math.log2(self.ladder_max)) + 1)]
+
+
+BUDGETS: dict[str, Budget] = {
+    "tiny": Budget("tiny", 24, 64, 16, (24, 8, 8), 48, 1 << 12),
+    "quick": Budget("quick", 64, 512, 64, (48, 16, 16), 96, 1 << 16),
+    "full": Budget("full", 160, 4096, 1024, (90, 45, 45), 160, 1 << 18, full=True),
+}
+
+# --------------------------------------------------------------- the spec
+
+
+@dataclass(frozen=True)
+class FittedAlpha:
+    """A placeholder for the alpha fitted to (model, distribution) at exponent p."""
+
+    model: str
+    distribution: str
+    p: float
+
+
+@dataclass(frozen=True)
+class Setup:
+    """One renderable configuration.
+
+    ``overrides`` replace scene elements (by id, e.g. ``material``, or the
+    top-level ``integrator``) and decide the kernel; ``params`` are set in place
+    and do not. A ``params`` key without a dot is relative to ``material``.
+    """
+
+    label: str
+    scene: str = "material_preview.xml"
+    overrides: Mapping[str, Mapping] = field(default_factory=dict)
+    defines: Mapping[str, object] = field(default_factory=dict)
+    params: Mapping[str, object] = field(default_factory=dict)
+
+    def structure(self, budget: Budget) -> dict:
+        path = scenes.find_scene(self.scene)
+        return {"scene": path.name, "scene_sha": scenes.text_digest(path.read_text()),
+                "overrides": self.overrides,
+                "defines": {"res": budget.res, **{k: str(v) for k, v in self.defines.items()}}}
+
+
+@dataclass(frozen=True)
+class Pair:
+    """An empirical model beside its physical reference (or a strategy beside the best one)."""
+
+    name: str
+    empirical: Setup
+    reference: Setup
+    x: float | None = None  # the sweep coordinate, e.g. the exponent
+
+
+@dataclass
+class Group:
+    """Pairs shown together: a sweep (one column per ``x``) or an overlay of strategies."""
+
+    name: str
+    title: str
+    pairs: list[Pair]
+    sweep: str | None = None  # name of the swept quantity
+    overlay: bool = False  # strategies for one quantity: one plot, no bias floor
+    note: str = ""
+
+
+@dataclass
+class BRDFPlots:
+    """BRDF-space plots of (label, empirical plugin dict, physical plugin dict) triples."""
+
+    name: str
+    title: str
+    panels: list[tuple[str, dict, dict]]
+    incidences: Sequence[float] = (0, 30, 60, 80)
+
+
+@dataclass
+class MappingFit:
+    """Fit the exponent-to-roughness mapping (and write its table)."""
+
+    models: Sequence[str] = ("phong", "blinnphong")
+    distributions: Sequence[str] = ("beckmann", "ggx")
+    ps: Sequence[float] = tuple(float(p) for p in np.geomspace(1, 1e4, 17))
+
+
+@dataclass
+class Experiment:
+    name: str
+    title: str
+    description: str
+    groups: list[Group] = field(default_factory=list)
+    brdf: list[BRDFPlots] = field(default_factory=list)
+    mapping: MappingFit | None = None
+
+
+# ------------------------------------------------------------------- jobs
+
+
+@dataclass
+class Job:
+    key: str
+    setup: Setup
+    structure_key: str
+    spp: int
+    seed: int
+    role: str  # "converged" or "ladder"
+    experiment: str
+
+
+CONVERGED_SEED = 0
+TIMING_REPEATS = 3
+TIMING_REPEAT_SAMPLES = 1 << 20  # ladder renders with fewer samples are timed 3 times
+
+
+def ladder_seed(spp: int) -> int:
+    return 1 + int(math.log2(spp))
+
+
+def _variant() -> str:
+    import mitsuba as mi
+
+    return mi.variant()
+
+
+def _versions() -> dict[str, str]:
+    import drjit as dr
+    import mitsuba as mi
+
+    import mi_local
+
+    return {"mi_local": mi_local.__version__, "mitsuba": mi.__version__,
+            "drjit": dr.__version__}
+
+
+def render_key(setup: Setup, budget: Budget, spp: int, seed: int) -> tuple[str, str]:
+    """(render key, structure key): what determines the pixels, hashed."""
+    struct = setup.structure(budget)
+    base = {"structure": struct, "variant": _variant(), "versions": _versions()}
+    skey = make_key(base)
+    return make_key({**base, "params": dict(setup.params), "spp": spp, "seed": seed}), skey
+
+
+def _params_ready(setup: Setup, mapping: dict | None) -> Setup:
+    resolved = {}
+    for k, v in setup.params.items():
+        if isinstance(v, FittedAlpha):
+            if mapping is None:
+                raise ValueError(f"{setup.label}: FittedAlpha needs a MappingFit in the experiment")
+            v = brdf.mapping_alpha(mapping, v.model, v.distribution, v.p)
+        resolved[k] = float(v) if isinstance(v, (int, float)) else v
+    return replace(setup, params=resolved)
+
+
+# ----------------------------------------------------------------- runner
+
+
+class Runner:
+    """Runs experiments against one cache, with one progress bar over everything."""
+
+    def __init__(self, budget: Budget, cache: RenderCache, out_dir: Path,
+                 progress: bool = True, log: Callable[[str], None] | None = None):
+        self.budget = budget
+        self.cache = cache
+        self.out_dir = Path(out_dir)
+        self.bar = None
+        self.show_progress = progress
+        self.log = log or (lambda msg: None)
+        self._scenes: dict[str, object] = {}  # structure key -> loaded scene
+        self._current: dict[str, dict] = {}  # structure key -> params last applied
+        self.compile_seconds: dict[str, float] = {}
+        self.rendered = 0
+
+    # ------------------------------------------------------------ planning
+
+    def resolve(self, exp: Experiment) -> tuple[Experiment, dict | None]:
+        """Fit the mapping if asked for, and put numbers in place of FittedAlpha."""
+        mapping = self.fit_mapping(exp) if exp.mapping else None
+        groups = [replace(g, pairs=[replace(p, empirical=_params_ready(p.empirical, mapping),
+                                            reference=_params_ready(p.reference, mapping))
+                                    for p in g.pairs]) for g in exp.groups]
+        return replace(exp, groups=groups), mapping
+
+    def plan(self, exp: Experiment) -> list[Job]:
+        jobs: dict[str, Job] = {}
+        for group in exp.groups:
+            for pair in group.pairs:
+                for setup in (pair.empirical, pair.reference):
+                    for spp, seed, role in self._renders():
+                        key, skey = render_key(setup, self.budget, spp, seed)
+                        jobs.setdefault(key, Job(key, setup, skey, spp, seed, role, exp.name))
+        # one structure after the other, so each scene is loaded and compiled once
+        return sorted(jobs.values(), key=lambda j: (j.structure_key, j.role, j.spp))
+
+    def _renders(self) -> list[tuple[int, int, str]]:
+        out = [(self.budget.ref_spp, CONVERGED_SEED, "converged")]
+        return out + [(s, ladder_seed(s), "ladder") for s in self.budget.ladder()]
+
+    def estimate_seconds(self, jobs: Sequence[Job]) -> dict:
+        """A time estimate for the renders the cache lacks, from a calibration render."""
+        todo = [j for j in jobs if not self.cache.contains(j.key)]
+        structures = {j.structure_key for j in todo}
+        if not todo:
+            return {"renders": len(jobs), "todo": 0, "seconds": 0.0}
+        from mi_local.render import timed_render
+
+        scene = scenes.load("material_preview.xml", defines={"res": 64, "max_depth": 6})
+        _, t, compile_s = timed_render(scene, 64)
+        per_sample = t / (64 * 64 * 64)
+        pixels = self.budget.res**2
+        samples = sum(j.spp for j in todo) * pixels
+        del scene
+        seconds = samples * per_sample + len(structures) * (compile_s + 0.5) + 2.0 * len(todo) * 0.01
+        return {"renders": len(jobs), "todo": len(todo), "seconds": seconds,
+                "samples_per_second": 1.0 / per_sample}
+
+    # ------------------------------------------------------------ rendering
+
+    def _scene(self, job: Job):
+        scene = self._scenes.get(job.structure_key)
+        if scene is None:
+            self._scenes.clear()  # one live scene at a time keeps memory flat
+            self._current.clear()
+            self._set_desc(f"{job.experiment}: loading {job.setup.label}")
+            scene = scenes.load(job.setup.scene, job.setup.overrides,
+                                {"res": self.budget.res, **job.setup.defines})
+            self._scenes[job.structure_key] = scene
+            self._current[job.structure_key] = {}
+            self._compile(job, scene)
+        return scene
+
+    def _compile(self, job: Job, scene) -> None:
+        """Warm-up renders: the first pays for tracing + compiling, the second is warm."""
+        from mi_local.render import _render_once
+
+        key = make_key({"compile": job.structure_key})
+        self._apply(job, scene)
+        t0 = time.perf_counter()
+        _render_once(scene, 1, 12345)
+        first = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        _render_once(scene, 1, 12345)
+        warm = time.perf_counter() - t0
+        seconds = max(first - warm, 0.0)
+        cached = self.cache.load(key) if key not in self.compile_seconds else None
+        if cached is None or "compile_seconds" not in cached[1]:
+            self.cache.store(key, np.zeros(1, np.float32), {"compile_seconds": seconds,
+                                                            "setup": job.setup.label})
+        self.compile_seconds[job.structure_key] = seconds
+
+    def _apply(self, job: Job, scene) -> None:
+        """Set the setup's parameters in place; only what changed, then one update()."""
+        import mitsuba as mi
+
+        current = self._current.setdefault(job.structure_key, {})
+        wanted = dict(job.setup.params)
+        if wanted == current:
+            return
+        params = mi.traverse(scene)
+        for name, value in wanted.items():
+            if current.get(name) != value:
+                params[_param_key(params, name, job.setup.label)] = value
+        params.update()
+        self._current[job.structure_key] = wanted
+
+    def render(self, job: Job) -> tuple[np.ndarray, dict]:
+        hit = self.cache.load(job.key)
+        if hit is not None:
+            self._tick(job, cached=True)
+            return hit
+        from mi_local.render import render as mi_render
+
+        scene = self._scene(job)
+        self._apply(job, scene)
+        self._set_desc(f"{job.experiment}: {job.setup.label} @ {job.spp} spp")
+        max_pass = max(1, (1 << 22) // (self.budget.res**2))  # bounded wavefront memory
+        result = mi_render(scene, job.spp, job.seed, max_pass_spp=max_pass)
+        seconds = result.seconds
+        if job.role == "ladder" and job.spp * self.budget.res**2 <= TIMING_REPEAT_SAMPLES:
+            # short renders: the fastest of a few identical runs, to beat timer jitter
+            for _ in range(TIMING_REPEATS - 1):
+                seconds = min(seconds, mi_render(scene, job.spp, job.seed,
+                                                 max_pass_spp=max_pass).seconds)
+        meta = {"seconds": seconds, "spp": job.spp, "seed": job.seed,
+                "setup": job.setup.label, "params": dict(job.setup.params), "role": job.role,
+                "date": time.strftime("%Y-%m-%dT%H:%M:%S")}
+        self.cache.store(job.key, result.image, meta)
+        self.rendered += 1
+        self._tick(job, cached=False)
+        return result.image, {**meta, "key": job.key}
+
+    # ------------------------------------------------------------ progress
+
+    def start_bar(self, total: int) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, unit="step", disable=not self.show_progress,
+                        dynamic_ncols=True, smoothing=0.05)
+
+    def _set_desc(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.set_description_str(text[:60], refresh=True)
+
+    def _tick(self, job: Job | None = None, cached: bool = False) -> None:
+        if self.bar is not None:
+            if job is not None and cached:
+                self._set_desc(f"{job.experiment}: {job.setup.label} (cached)")
+            self.bar.update(1)
+
+    def close_bar(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+    # --------------------------------------------------------- BRDF space
+
+    def fit_mapping(self, exp: Experiment) -> dict:
+        spec = exp.mapping
+        ps = sorted({float(p) for p in spec.ps} | {
+            float(v.p) for g in exp.groups for pair in g.pairs
+            for s in (pair.empirical, pair.reference) for v in s.params.values()
+            if isinstance(v, FittedAlpha)})
+        fields = {"mapping": 2, "models": list(spec.models), "dists": list(spec.distributions),
+                  "ps": ps, "grid": list(self.budget.fit_grid), "alphas": self.budget.fit_alphas,
+                  "variant": _variant(), "versions": _versions()}
+        key = make_key(fields)
+        hit = self.cache.load(key)
+        if hit is not None:
+            return hit[1]["mapping"]
+        self._set_desc(f"{exp.name}: fitting exponent -> alpha")
+        t0 = time.perf_counter()
+        mapping = brdf.fit_mapping(spec.models, spec.distributions, ps, self.budget.fit_grid,
+                                   self.budget.fit_alphas)
+        mapping["seconds"] = time.perf_counter() - t0
+        self.cache.store(key, np.zeros(1, np.float32), {"mapping": mapping})
+        return mapping
+
+    # ---------------------------------------------------------- the whole
+
+    def steps(self, exp: Experiment) -> int:
+        """Progress-bar steps of ``exp``: its renders, BRDF figures and reductions."""
+        return len(self.plan(exp)) + len(exp.brdf) + sum(len(g.pairs) for g in exp.groups) + 1
+
+    def run(self, exp: Experiment) -> dict:
+        """Render what is missing, reduce, draw; returns the experiment's JSON section."""
+        from mi_local.study import report
+
+        t_start = time.perf_counter()
+        exp, mapping = self.resolve(exp)
+        jobs = self.plan(exp)
+        images: dict[str, tuple[np.ndarray, dict]] = {}
+        for job in jobs:
+            images[job.key] = self.render(job)
+        self._scenes.clear()
+        fig_dir = self.out_dir / exp.name
+        section: dict = {"name": exp.name, "title": exp.title, "description": exp.description,
+                         "budget": self.budget.name, "groups": [], "brdf": [], "figures": []}
+        for group in exp.groups:
+            section["groups"].append(self._reduce_group(exp, group, images, fig_dir))
+        for plots in exp.brdf:
+            self._set_desc(f"{exp.name}: BRDF plots {plots.name}")
+            section["brdf"].append(self._brdf_section(plots, fig_dir))
+            self._tick()
+        if mapping is not None:
+            section["mapping"] = self._mapping_section(exp, mapping, fig_dir)
+        section["compile_seconds"] = {
+            j.setup.label: self._compile_time(j.structure_key) for j in jobs}
+        section["renders"] = len(jobs)
+        section["wall_seconds"] = time.perf_counter() - t_start
+        report.write_section_json(self.out_dir, section)
+        self._tick()
+        return section
+
+    def _compile_time(self, skey: str) -> float | None:
+        if skey in self.compile_seconds:
+            return self.compile_seconds[skey]
+        hit = self.cache.load(make_key({"compile": skey}))
+        return hit[1].get("compile_seconds") if hit else None
+
+    def _reduce_group(self, exp: Experiment, group: Group, images: dict, fig_dir: Path) -> dict:
+        from mi_local.study import report
+
+        out = {"name": group.name, "title": group.title, "sweep": group.sweep,
+               "overlay": group.overlay, "note": group.note, "pairs": []}
+        shown = []
+        for pair in group.pairs:
+            self._set_desc(f"{exp.name}: metrics {pair.name}")
+            res = self._reduce_pair(pair, images, unbiased=group.overlay)
+            out["pairs"].append(res["numbers"])
+            shown.append((pair, res))
+            self._tick()
+        out["images"], out["figures"] = report.group_figures(fig_dir, group, shown, self.budget)
+        return out
+
+    def _key(self, setup: Setup, spp: int, seed: int) -> str:
+        return render_key(setup, self.budget, spp, seed)[0]
+
+    def _reduce_pair(self, pair: Pair, images: dict, unbiased: bool = False) -> dict:
+        b = self.budget
+        emp, emp_meta = images[self._key(pair.empirical, b.ref_spp, CONVERGED_SEED)]
+        ref, ref_meta = images[self._key(pair.reference, b.ref_spp, CONVERGED_SEED)]
+        ladder = b.ladder()
+        e_imgs = [images[self._key(pair.empirical, s, ladder_seed(s))] for s in ladder]
+        r_imgs = [images[self._key(pair.reference, s, ladder_seed(s))] for s in ladder]
+        e_own = [metrics.relmse(x, emp) for x, _ in e_imgs]
+        e_phys = [metrics.relmse(x, ref) for x, _ in e_imgs]
+        e_ref = [metrics.relmse(x, ref) for x, _ in r_imgs]
+        numbers = metrics.compare(emp, ref)
+        bias = numbers["relmse"]
+        # the converged images' own noise: relMSE ~ 1/spp, scaled from the last ladder step
+        noise = (e_own[-1] + e_ref[-1]) * ladder[-1] / b.ref_spp
+        conv = convergence.analyse(ladder, [m["seconds"] for _, m in e_imgs], e_own, e_phys,
+                                   [m["seconds"] for _, m in r_imgs], e_ref, bias, noise,
+                                   unbiased=unbiased)
+        numbers = {"name": pair.name, "x": pair.x, "empirical": pair.empirical.label,
+                   "reference": pair.reference.label, "params_empirical": dict(
+                       pair.empirical.params), "params_reference": dict(pair.reference.params),
+                   "metrics": numbers, "convergence": conv,
+                   "converged_seconds": {"empirical": emp_meta["seconds"],
+                                         "reference": ref_meta["seconds"]},
+                   "mean_empirical": float(np.mean(emp)), "mean_reference": float(np.mean(ref))}
+        return {"numbers": numbers, "emp": emp, "ref": ref}
+
+    def _brdf_section(self, plots: BRDFPlots, fig_dir: Path) -> dict:
+        import mitsuba as mi
+
+        from mi_local.study import report
+
+        panels, albedo = [], []
+        thetas = np.linspace(0, 85, 18)
+        for label, emp_spec, ref_spec in plots.panels:
+            emp = mi.load_dict(scenes.plugin_dict(emp_spec))
+            ref = mi.load_dict(scenes.plugin_dict(ref_spec))
+            curves = {}
+            for ti in plots.incidences:
+                to, fe = brdf.inplane_slice(emp, ti)
+                _, fr = brdf.inplane_slice(ref, ti)
+                curves[ti] = (to, fe, fr)
+            panels.append({"title": label, "curves": curves})
+            ae, se = brdf.directional_albedo(emp, thetas, self.budget.albedo_samples)
+            ar, sr = brdf.directional_albedo(ref, thetas, self.budget.albedo_samples, seed=1)
+            albedo.append({"label": label, "theta": thetas.tolist(), "empirical": ae.tolist(),
+                           "empirical_se": se.tolist(), "reference": ar.tolist(),
+                           "reference_se": sr.tolist()})
+        figures = report.brdf_figures(fig_dir, plots, panels, albedo)
+        return {"name": plots.name, "title": plots.title, "albedo": albedo, "figures": figures,
+                "panels": [p[0] for p in plots.panels]}
+
+    def _mapping_section(self, exp: Experiment, mapping: dict, fig_dir: Path) -> dict:
+        from mi_local import io
+        from mi_local.study import report
+
+        csv_path = fig_dir / "exponent_to_alpha.csv"
+        io.write_text(csv_path, brdf.mapping_csv(mapping))
+        figures = report.mapping_figure(fig_dir, mapping)
+        return {**mapping, "csv": str(csv_path.relative_to(self.out_dir)), "figures": figures}
+
+
+def _param_key(params, name: str, label: str) -> str:
+    """The traverse key for ``name``: ``material.NAME``, NAME itself, or the one key that
+    ends in ``.NAME`` (shapes without an id get generated names), each maybe + ``.value``."""
+    for key in (f"material.{name}", name):
+        for k in (key, f"{key}.value", f"{key}.value.value"):
+            if k in params:
+                return k
+    for suffix in (f".{name}", f".{name}.value", f".{name}.value.value"):
+        found = [k for k in params.keys() if k.endswith(suffix)]
+        if len(found) == 1:
+            return found[0]
+        if len(found) > 1:
+            raise KeyError(f"{label}: parameter {name!r} is ambiguous: {found}")
+    raise KeyError(f"{label}: no parameter {name!r} in the scene")
+
+
+def dump_json(obj) -> str:
+    """JSON with non-finite floats as null (strict JSON has no NaN)."""
+    def clean(v):
+        if isinstance(v, float):
+            return v if math.isfinite(v) else None
+        if isinstance(v, dict):
+            return {str(k): clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        if isinstance(v, (np.floating, np.integer)):
+            return clean(v.item())
+        return v
+    return json.dumps(clean(obj), indent=1)

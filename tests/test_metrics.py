@@ -1,0 +1,55 @@
+"""The metrics against values computed by hand on tiny arrays."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mi_local import metrics
+
+
+def test_relmse_pbrt_form():
+    ref = np.array([[[0.0, 1.0, 0.99]]])
+    x = np.array([[[0.01, 1.1, 0.99]]])
+    # (0.01-0)^2/(0.01)^2 = 1; (0.1)^2/(1.01)^2; 0
+    expected = (1.0 + 0.01 / 1.01**2 + 0.0) / 3
+    assert metrics.relmse(x, ref) == pytest.approx(expected, rel=1e-12)
+    assert metrics.relmse(ref, ref) == 0.0
+
+
+def test_mse_mape_smape():
+    ref = np.array([[[1.0, 2.0]], [[0.0, 4.0]]])
+    x = np.array([[[2.0, 2.0]], [[1.0, 3.0]]])
+    assert metrics.mse(x, ref) == pytest.approx((1 + 0 + 1 + 1) / 4)
+    assert metrics.mape(x, ref) == pytest.approx((1 / 1.01 + 0 + 1 / 0.01 + 1 / 4.01) / 4)
+    assert metrics.smape(x, ref) == pytest.approx((2 / 3.01 + 0 + 2 / 1.01 + 2 / 7.01) / 4)
+
+
+def test_mean_difference_and_standard_error():
+    ref = np.zeros((2, 2, 1))
+    x = np.array([1.0, 2.0, 3.0, 6.0]).reshape(2, 2, 1)
+    (mean, se), = metrics.mean_difference(x, ref)
+    assert mean == pytest.approx(3.0)
+    sd = math.sqrt(((1 - 3) ** 2 + 1 + 0 + 9) / 3)  # sample std, ddof = 1
+    assert se == pytest.approx(sd / 2)
+
+
+def test_flip_identical_is_zero_and_differs_otherwise():
+    rng = np.random.default_rng(0)
+    a = rng.random((16, 16, 3)).astype(np.float32)
+    assert metrics.flip(a, a)[0] == pytest.approx(0.0, abs=1e-6)
+    value, fmap = metrics.flip(a * 2, a)
+    assert 0 < value <= 1 and fmap.shape == (16, 16)
+
+
+def test_compare_reports_nonfinite():
+    ref = np.ones((2, 2, 3))
+    x = ref.copy()
+    x[0, 0, 0] = np.nan
+    out = metrics.compare(x, ref)
+    assert out["nonfinite"] == 1 and math.isnan(out["flip"])
+
+
+def test_shape_mismatch_is_an_error():
+    with pytest.raises(ValueError):
+        metrics.relmse(np.zeros((2, 2, 3)), np.zeros((2, 3, 3)))

@@ -1,0 +1,236 @@
+"""Numerical stability on stiff and extreme cases (issue 6).
+
+``test_row`` runs every row of :data:`mi_local.stability.CASES` (one test per
+row, named by the case); the renders are marked ``slow`` (``mi-local stability
+--quick`` skips them). The other tests pin the checks the issue names one by one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+
+from mi_local import stability
+from mi_local.cli import main
+
+
+def _param(case: stability.Case):
+    marks = [] if case.quick else [pytest.mark.slow]
+    return pytest.param(case, id=case.id, marks=marks)
+
+
+@pytest.mark.parametrize("case", [_param(c) for c in stability.CASES])
+def test_row(case: stability.Case):
+    row = stability.run_case(case)
+    assert row["passed"], f"{case.id}: {row['reason']}"
+
+
+def test_table_covers_every_plugin_and_group():
+    plugins = {c.plugin for c in stability.CASES}
+    assert plugins >= {"lambert", "phong", "blinnphong", "absorbingdielectric",
+                       "glossydielectric", "d3dpoint", "d3dspot", "whitted"}
+    groups = {c.group for c in stability.CASES}
+    assert groups == {"near-delta", "geometry", "interface", "absorption", "lights",
+                      "non-finite", "render"}
+    ids = [c.id for c in stability.CASES]
+    assert len(ids) == len(set(ids)), "case names must be unique"
+
+
+# ------------------------------------------------------------ near-delta lobes
+
+
+@pytest.mark.parametrize("plugin", ["phong", "blinnphong"])
+@pytest.mark.parametrize("theta_i", [0.0, 30.0])
+def test_sampled_lobe_keeps_its_precision_at_p_1e6(plugin, theta_i):
+    """E[1 - cos(alpha)] of 1e6 samples at p = 1e6 within 1 % of the exact 1 / (p + 2).
+
+    The normalized lobe has the solid-angle density (p + 1) / (2 pi) cos^p(alpha)
+    on the hemisphere around its axis. In polar coordinates around the axis,
+    d omega = d(cos alpha) d phi, so the density of c = cos(alpha) in [0, 1] is
+    (p + 1) c^p and its distribution function is F(c) = c^(p+1); inverting,
+    c = u^(1/(p+1)) with u uniform on [0, 1]. Hence
+
+        E[cos] = integral_0^1 c (p + 1) c^p dc = (p + 1) / (p + 2),
+        E[1 - cos] = 1 / (p + 2)            (= 9.99998e-7 at p = 1e6).
+
+    1 - cos is measured from the float32 sample as |w - a|^2 / 2 in float64 (a
+    the lobe's axis, exact for unit vectors; the float32 length error of w
+    adds ~1e-15), so only the sampler's rounding counts. Per sample,
+    1 - cos = -expm1(ln u / (p + 1)) is close to exponential with sd = mean,
+    so the standard error of the mean of 1e6 samples is 0.1 %.
+
+    For Phong the axis is the mirror direction r of wi; for Blinn-Phong the lobe
+    is that of the half vector h = normalize(wi + wo), recovered from the sample.
+    """
+    p = 1e6
+    n = 1_000_000
+    bsdf = mi.load_dict({"type": plugin, "exponent": p, "diffuse_reflectance": 0.0,
+                         "specular_reflectance": 1.0})
+    t = math.radians(theta_i)
+    wi = np.array([math.sin(t), 0.0, math.cos(t)])
+    rng = np.random.default_rng(2024)
+    u = rng.random((3, n)).astype(np.float32)
+    si = stability._si(np.broadcast_to(wi, (n, 3)))
+    bs, weight = bsdf.sample(mi.BSDFContext(), si, mi.Float(u[0]), mi.Point2f(u[1], u[2]))
+    dr.eval(bs, weight)
+    wo = np.array(bs.wo, dtype=np.float64).T
+    valid = np.array(bs.pdf) > 0
+    assert valid.mean() > 0.999
+    wi32 = wi.astype(np.float32).astype(np.float64)
+    if plugin == "phong":
+        axis = np.array([-wi32[0], -wi32[1], wi32[2]])
+        omc = 0.5 * np.sum((wo[valid] - axis) ** 2, axis=1)
+    else:
+        h = wo[valid] + wi32
+        h /= np.linalg.norm(h, axis=1, keepdims=True)
+        omc = 0.5 * np.sum((h - np.array([0.0, 0.0, 1.0])) ** 2, axis=1)
+    exact = 1.0 / (p + 2.0)
+    rel = abs(omc.mean() - exact) / exact
+    assert rel < 0.01, f"mean 1-cos {omc.mean():.6g} vs exact {exact:.6g} (rel. {rel:.2e})"
+    # the collapse the naive sin = sqrt(1 - u^(2/(p+1))) shows: few distinct values
+    assert np.unique(omc.astype(np.float32)).size > 0.9 * n
+    assert np.count_nonzero(omc == 0) == 0
+
+
+def test_exponent_inf_is_refused_clearly_everywhere():
+    for plugin in ("phong", "blinnphong", "glossydielectric"):
+        with pytest.raises(Exception, match=r"'exponent'.*inf"):
+            mi.load_dict({"type": plugin, "exponent": math.inf})
+
+
+# -------------------------------------------------------------- non-finite input
+
+
+_GOOD = [0.48, 0.0, 0.8774964]
+_BAD = [[math.nan, 0.0, 1.0], [0.0, math.nan, 0.5], [0.0, 0.0, math.nan],
+        [math.inf, 0.0, 1.0], [0.0, 0.0, math.inf], [0.0, 0.0, -math.inf]]
+
+
+@pytest.mark.parametrize("spec", [
+    {"type": "lambert"},
+    {"type": "phong", "exponent": 1e6},
+    {"type": "blinnphong", "exponent": 50.0},
+    {"type": "blinnphong", "viewer": "infinite", "view_direction": mi.ScalarVector3f(0, 0.3, 1)},
+    {"type": "glossydielectric", "exponent": 100.0},
+    {"type": "absorbingdielectric"},
+], ids=lambda s: s["type"] + ("-infinite" if "viewer" in s else ""))
+def test_nan_direction_at_eval_gives_zero(spec):
+    bsdf = mi.load_dict(spec)
+    wi = np.array([_GOOD] * len(_BAD) + _BAD + _BAD)
+    wo = np.array(_BAD + [_GOOD] * len(_BAD) + _BAD)
+    ctx = mi.BSDFContext()
+    si = stability._si(wi)
+    value, pdf = bsdf.eval_pdf(ctx, si, stability._vec(wo))
+    for out in (value, pdf, bsdf.eval(ctx, si, stability._vec(wo)),
+                bsdf.pdf(ctx, si, stability._vec(wo))):
+        arr = np.array(out)
+        assert np.all(arr == 0), arr  # exactly 0: never NaN, never a value
+
+
+@pytest.mark.parametrize("spec,param", [
+    ({"type": "lambert", "reflectance": math.nan}, "reflectance"),
+    ({"type": "phong", "exponent": math.nan}, "exponent"),
+    ({"type": "phong", "specular_reflectance": math.inf}, "specular_reflectance"),
+    ({"type": "blinnphong", "view_direction": mi.ScalarVector3f(0, math.nan, 1)},
+     "view_direction"),
+    ({"type": "absorbingdielectric", "int_ior": math.nan}, "int_ior"),
+    ({"type": "absorbingdielectric", "sigma_a": math.nan}, "sigma_a"),
+    ({"type": "glossydielectric", "scale": math.inf}, "scale"),
+    ({"type": "d3dpoint", "intensity": math.nan}, "intensity"),
+    ({"type": "d3dpoint", "intensity": math.inf}, "intensity"),
+    ({"type": "d3dspot", "intensity": math.nan}, "intensity"),
+    ({"type": "d3dspot", "falloff": math.nan}, "falloff"),
+    ({"type": "d3dpoint", "attenuation": "0, nan, 1"}, "attenuation"),
+], ids=lambda x: x if isinstance(x, str) else x["type"])
+def test_non_finite_parameters_are_refused_naming_the_parameter(spec, param):
+    with pytest.raises(Exception, match=f"'{param}'"):
+        mi.load_dict(spec)
+
+
+def test_whitted_refuses_nan_ambient():
+    with pytest.raises(Exception, match="'ambient'"):
+        mi.load_dict({"type": "scene", "integrator": {"type": "whitted", "ambient": math.nan},
+                      "s": {"type": "sphere"}})
+
+
+def test_sigma_a_inf_is_legal_and_terminates():
+    bsdf = mi.load_dict({"type": "absorbingdielectric", "sigma_a": math.inf})
+    si = stability._si(np.array([[0.3, 0.0, -0.9539392]] * 4), 0.5)
+    bs, w = bsdf.sample(mi.BSDFContext(), si, mi.Float([0.1, 0.5, 0.9, 0.99]),
+                        mi.Point2f(0.5, 0.5))
+    assert np.all(np.array(w) == 0) and np.all(np.array(bs.pdf) == 0)
+    si0 = stability._si(np.array([[0.3, 0.0, -0.9539392]]), 0.0)  # d = 0: inf * 0 is not NaN
+    _, w0 = bsdf.sample(mi.BSDFContext(), si0, mi.Float(0.99), mi.Point2f(0.5, 0.5))
+    assert np.all(np.isfinite(np.array(w0))) and np.all(np.array(w0) > 0)
+
+
+# ----------------------------------------------------------------------- lights
+
+
+@pytest.mark.parametrize("spec", [
+    {"type": "d3dpoint", "position": mi.ScalarPoint3f(0.3, -0.2, 1.0)},
+    {"type": "d3dpoint", "position": mi.ScalarPoint3f(0.3, -0.2, 1.0), "attenuation": "1, 0, 0"},
+    {"type": "d3dspot", "theta": 30.0, "phi": 30.0},
+], ids=["d3dpoint", "d3dpoint-k0", "d3dspot-hard-edge"])
+def test_light_at_distance_zero_lights_nothing_and_has_no_nan(spec):
+    light = mi.load_dict(spec)
+    it = dr.zeros(mi.SurfaceInteraction3f, 2)
+    pos = [0.3, -0.2, 1.0] if spec["type"] == "d3dpoint" else [0.0, 0.0, 0.0]
+    it.p = mi.Point3f(*([c, c] for c in pos))
+    ds, value = light.sample_direction(it, mi.Point2f(0.5, 0.5))
+    for arr in (np.array(value), np.array(ds.d), np.array(ds.dist)):
+        assert np.all(np.isfinite(arr))
+    assert np.all(np.array(value) == 0) and np.all(np.array(ds.pdf) == 0)
+    assert np.allclose(np.linalg.norm(np.array(ds.d), axis=0), 1.0)
+
+
+def test_light_never_returns_inf():
+    light = mi.load_dict({"type": "d3dpoint", "attenuation": "0, 0, 1e-30",
+                          "intensity": 1e3})
+    it = dr.zeros(mi.SurfaceInteraction3f, 3)
+    it.p = mi.Point3f([1e-10, 1e-3, 1.0], 0.0, 0.0)
+    _, value = light.sample_direction(it, mi.Point2f(0.5, 0.5))
+    v = np.array(value)
+    assert np.all(np.isfinite(v)) and np.all(v > 0)
+    assert np.allclose(v[:, 2], 1e3 / 1e-30, rtol=1e-5)  # the representable one is exact
+
+
+# ---------------------------------------------------------------------- renders
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("material,camera", [
+    ({"type": "phong", "exponent": 1e6}, "grazing"),
+    ({"type": "absorbingdielectric", "sigma_a": 1e6}, "front"),
+    ({"type": "glossydielectric", "exponent": 1e6, "sigma_a": 1e6}, "grazing"),
+], ids=["phong-p1e6-grazing", "absorbing-sigma1e6", "glossy-p1e6-sigma1e6-grazing"])
+def test_material_preview_at_extreme_settings_has_no_nan(material, camera):
+    case = stability.Case("render", material["type"], "render", "render", material,
+                          {"camera": camera, "integrator": "path"}, quick=False)
+    scene = stability._preview_scene(case)
+    img = np.array(mi.render(scene, spp=8, seed=3))
+    assert img.shape[:2] == (stability.RENDER_RES, stability.RENDER_RES)
+    assert np.all(np.isfinite(img)) and np.all(img >= 0)
+    assert img.mean() > 0  # something was rendered
+
+
+# ----------------------------------------------------------------- the command
+
+
+def test_cli_writes_the_table_and_fails_on_a_failing_row(tmp_path, monkeypatch, capsys):
+    ok = [c for c in stability.CASES if c.check == "refuse"][:2]
+    monkeypatch.setattr(stability, "CASES", ok)
+    assert main(["stability", "--quick", "--out", str(tmp_path / "a"), "-q"]) == 0
+    out = capsys.readouterr().out
+    assert "2 rows, 2 pass, 0 fail" in out
+    for name in ("stability.json", "stability.csv", "stability.md"):
+        assert (tmp_path / "a" / name).is_file()
+    bad = stability.Case("accepts a finite exponent", "phong", "refuse", "non-finite",
+                         {"exponent": 30.0}, {"param": "exponent"})
+    monkeypatch.setattr(stability, "CASES", ok + [bad])
+    assert main(["stability", "--out", str(tmp_path / "b"), "-q"]) == 1
+    assert "FAIL (accepted)" in capsys.readouterr().out

@@ -1,0 +1,187 @@
+"""The experiment machinery end to end: report, cache, resume, BRDF fits."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from html.parser import HTMLParser
+from pathlib import Path
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+
+from mi_local import cli
+from mi_local.study import brdf, scenes
+from mi_local.study.cache import RenderCache
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+class _Links(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.links: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        for name, value in attrs:
+            if (tag, name) in (("img", "src"), ("a", "href")) and value:
+                self.links.append(value)
+
+
+def _report(out: Path, cache: Path, *extra: str) -> dict:
+    rc = cli.main(["report", "--budget", "tiny", "--out", str(out), "--cache", str(cache), "-q",
+                   *extra])
+    assert rc == 0
+    return json.loads((out / "results.json").read_text())
+
+
+def _render_entries(cache: Path) -> dict[Path, tuple[int, int]]:
+    """Cached renders (not compile/mapping entries) -> (inode, mtime_ns)."""
+    out = {}
+    for path in cache.rglob("*.npz"):
+        if path.name.startswith("."):
+            continue  # a temporary file of a killed write
+        try:
+            with np.load(path) as data:
+                if json.loads(str(data["meta"])).get("role") in ("converged", "ladder"):
+                    st = path.stat()
+                    out[path] = (st.st_ino, st.st_mtime_ns)
+        except Exception:
+            pass
+    return out
+
+
+@pytest.fixture(scope="module")
+def tiny_report(tmp_path_factory):
+    root = tmp_path_factory.mktemp("report")
+    t0 = time.perf_counter()
+    results = _report(root / "out", root / "cache")
+    return root, results, time.perf_counter() - t0
+
+
+def test_report_end_to_end(tiny_report):
+    root, results, seconds = tiny_report
+    out = root / "out"
+    assert (out / "report.html").is_file()
+    header = results["header"]
+    for key in ("mitsuba", "drjit", "llvm", "mi_local", "cpu", "threads", "date"):
+        assert header[key]
+    names = [e["name"] for e in results["experiments"]]
+    assert names[:3] == ["lambert_vs_diffuse", "phong_vs_microfacet", "sampling_efficiency"]
+    lam = results["experiments"][0]["groups"][0]["pairs"][0]
+    assert lam["metrics"]["relmse"] == 0.0  # the sanity check: identical pixels
+    assert lam["convergence"]["relmse_own"] == lam["convergence"]["relmse_ref"]
+    assert len(results["summary"]) >= 3 and all(r["finding"] for r in results["summary"])
+    mapping = results["experiments"][1]["mapping"]
+    assert (out / mapping["csv"]).read_text().startswith("p,walter_alpha")
+    assert seconds < 120
+
+
+def test_every_link_resolves(tiny_report):
+    out = tiny_report[0] / "out"
+    parser = _Links()
+    parser.feed((out / "report.html").read_text())
+    assert len(parser.links) > 10
+    for link in parser.links:
+        assert "://" not in link, link  # offline: nothing remote
+        assert (out / link).is_file(), link
+
+
+def test_rerun_renders_nothing(tiny_report):
+    root, _, _ = tiny_report
+    results = _report(root / "out2", root / "cache", "--only", "lambert_vs_diffuse")
+    assert results["header"]["cache"]["rendered"] == 0
+
+
+def test_corrupted_entry_is_recomputed(tmp_path):
+    cache = tmp_path / "cache"
+    _report(tmp_path / "out", cache, "--only", "lambert_vs_diffuse")
+    entries = sorted(_render_entries(cache))
+    victim = entries[0]
+    data = bytearray(victim.read_bytes())
+    data[len(data) // 2] ^= 0xFF  # one flipped byte inside the image
+    victim.write_bytes(bytes(data))
+    results = _report(tmp_path / "out", cache, "--only", "lambert_vs_diffuse")
+    assert results["header"]["cache"]["damaged_recomputed"] == 1
+    assert results["header"]["cache"]["rendered"] == 1
+    assert RenderCache(cache).load(victim.stem) is not None
+
+
+def test_cache_detects_truncation_and_checksum(tmp_path):
+    cache = RenderCache(tmp_path)
+    img = np.arange(12, dtype=np.float32).reshape(2, 2, 3)
+    cache.store("ab" * 16, img, {"seconds": 1.0})
+    got, meta = cache.load("ab" * 16)
+    assert np.array_equal(got, img) and meta["seconds"] == 1.0
+    path = cache.path("ab" * 16)
+    path.write_bytes(path.read_bytes()[:40])
+    assert cache.load("ab" * 16) is None and cache.damaged == 1 and not path.exists()
+
+
+def test_kill_and_resume_loses_nothing(tmp_path):
+    cache, out = tmp_path / "cache", tmp_path / "out"
+    cmd = [sys.executable, "-m", "mi_local.cli", "report", "--budget", "tiny", "--only",
+           "phong_vs_microfacet", "--out", str(out), "--cache", str(cache), "-q"]
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.time() + 60
+    try:
+        while time.time() < deadline and proc.poll() is None:
+            if _render_entries(cache):
+                break
+            time.sleep(0.02)
+    finally:
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    before = _render_entries(cache)
+    assert before, "the run was killed before its first render was cached"
+    results = _report(out, cache, "--only", "phong_vs_microfacet")
+    after = _render_entries(cache)
+    for path, stamp in before.items():
+        assert after[path] == stamp, f"{path.name} was rendered again"
+    total = results["experiments"][0]["renders"]
+    assert results["header"]["cache"]["rendered"] == total - len(before)
+
+
+def test_sweep_changes_parameters_without_recompiling():
+    from mi_local.render import _render_once
+
+    scene = scenes.load("material_preview.xml", {"material": {"type": "phong"}},
+                        {"res": 16})
+    _render_once(scene, 1, 0)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()
+        params = mi.traverse(scene)
+        for p in (10.0, 1000.0):
+            params["material.exponent"] = p
+            params.update()
+            _render_once(scene, 2, 1)
+        jit = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert jit and all(k["cache_hit"] for k in jit)
+
+
+def test_fitted_mapping_close_to_walter_mid_range():
+    ps = [30.0, 100.0, 300.0]
+    m = brdf.fit_mapping(["phong", "blinnphong"], ["beckmann"], ps, grid=(48, 16, 16))
+    walter = brdf.walter_alpha(ps)
+    for name in ("phong/beckmann", "blinnphong/beckmann"):
+        ratio = np.asarray(m["fits"][name]["alpha"]) / walter
+        # BRDF-space fits see the microfacet 1/(cos_i cos_o) factor that Walter's D-only
+        # match ignores, so "close" means within a factor 1.5 here
+        assert np.all((ratio > 1 / 1.5) & (ratio < 1.5)), (name, ratio)
+        assert np.all(np.diff(m["fits"][name]["alpha"]) < 0)  # sharper lobe, smaller alpha
+
+
+def test_scenes_found_from_package():
+    path = scenes.find_scene("material_preview.xml")
+    assert path.is_file() and path.parent.name == "scenes"
