@@ -6,6 +6,8 @@
     <default name="spp" value="16"/>
     <default name="res" value="128"/>
     <default name="integrator" value="path"/>
+    <default name="attenuation" value="1, 0.25, 0.25"/>
+    <default name="range" value="6"/>
 
     <integrator type="$integrator">
         <integer name="max_depth" value="4"/>
@@ -29,8 +31,8 @@
     <emitter type="d3dpoint">
         <point name="position" value="1, 3, 2"/>
         <rgb name="intensity" value="12, 11, 10"/>
-        <string name="attenuation" value="1, 0.25, 0.25"/>
-        <float name="range" value="6"/>
+        <string name="attenuation" value="$attenuation"/>
+        <float name="range" value="$range"/>
     </emitter>
 
     <shape type="rectangle">
