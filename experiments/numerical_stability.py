@@ -61,6 +61,16 @@ def table(quick: bool = True) -> list[dict]:
     return stability.run(quick=quick)
 
 
+def table_cells(quick: bool = True) -> tuple[list[str], list[list[str]]]:
+    """(column names, text cells per row): the table as a report would lay it out.
+
+    The shared runner has no table element yet; this is the hook for one.
+    """
+    from mi_local import stability
+
+    return list(stability.COLUMNS), [stability.row_cells(r) for r in table(quick)]
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the experiment through the shared runner, then write the table beside it."""
     import argparse

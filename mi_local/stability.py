@@ -307,6 +307,10 @@ def _render_cases() -> list[Case]:
                           {"camera": "grazing", "integrator": "whitted"}, 0, quick=False))
     cases.append(Case("d3dpoint behind a floor, shadows off: black", "whitted",
                       "render_light_behind", "render", {}, {}, 0, quick=False))
+    for integrator in ("whitted", "path"):
+        cases.append(Case(f"extreme lights under {integrator}: hard-edged and 180-degree "
+                          "spots, a point on the floor, k=1e-30", integrator,
+                          "render_extreme_lights", "render", {}, {}, 0, quick=False))
     return cases
 
 
@@ -1235,6 +1239,40 @@ def check_render_light_behind(case: Case) -> dict:
     return _render_row(case, image, extra)
 
 
+def check_render_extreme_lights(case: Case) -> dict:
+    """d3dspot / d3dpoint at their extreme settings over a p = 1e6 floor: finite pixels."""
+    import drjit as dr
+    import mitsuba as mi
+
+    T = mi.ScalarTransform4f
+    spot = {"type": "d3dspot", "intensity": {"type": "rgb", "value": [5.0, 5.0, 5.0]}}
+    scene = mi.load_dict({
+        "type": "scene",
+        "integrator": {"type": case.plugin, "max_depth": 4},
+        "sensor": {"type": "perspective", "fov": 60,
+                   "to_world": T().look_at(origin=[0, 2, 3], target=[0, 0, 0], up=[0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": RENDER_RES, "height": RENDER_RES},
+                   "sampler": {"type": "independent", "sample_count": RENDER_SPP}},
+        "floor": {"type": "rectangle", "to_world": T().rotate([1, 0, 0], -90).scale(4),
+                  "bsdf": {"type": "blinnphong", "exponent": 1e6}},
+        "ball": {"type": "sphere", "center": [0.8, 0.5, 0], "radius": 0.5,
+                 "bsdf": {"type": "lambert"}},
+        "hard": {**spot, "theta": 30.0, "phi": 30.0,
+                 "to_world": T().look_at(origin=[-1, 2, 0], target=[-1, 0, 0], up=[0, 0, 1])},
+        "wide": {**spot, "theta": 179.0, "phi": 179.999, "falloff": 1e3,
+                 "to_world": T().look_at(origin=[1, 1.5, 1], target=[1, 0, 1], up=[0, 0, 1])},
+        "on_floor": {"type": "d3dpoint", "position": mi.ScalarPoint3f(0.0, 0.0, 0.0),
+                     "intensity": {"type": "rgb", "value": [0.01, 0.01, 0.01]}},
+        "tiny_k": {"type": "d3dpoint", "position": mi.ScalarPoint3f(-0.5, 0.3, 0.5),
+                   "attenuation": "1e-30, 1e-30, 1e-30",
+                   "intensity": {"type": "rgb", "value": [1e-30, 1e-30, 1e-30]}},
+        "behind": {"type": "d3dpoint", "position": mi.ScalarPoint3f(0.0, -0.5, 0.0)},
+    })
+    img = mi.render(scene, spp=RENDER_SPP, seed=0)
+    dr.eval(img)
+    return _render_row(case, np.array(img, dtype=np.float64))
+
+
 CHECKS: dict[str, Callable[[Case], dict]] = {
     "bsdf": check_bsdf,
     "lobe_precision": check_lobe_precision,
@@ -1246,12 +1284,18 @@ CHECKS: dict[str, Callable[[Case], dict]] = {
     "light": check_light,
     "render": check_render,
     "render_light_behind": check_render_light_behind,
+    "render_extreme_lights": check_render_extreme_lights,
 }
 
 
 # ==========================================================================
 # Running, printing, writing
 # ==========================================================================
+
+
+#: the package's plugins (other names in the table are Mitsuba built-ins, e.g. ``path``)
+MI_LOCAL_PLUGINS = frozenset({"lambert", "phong", "blinnphong", "absorbingdielectric",
+                              "glossydielectric", "d3dpoint", "d3dspot", "whitted"})
 
 
 def available_plugins() -> set[str]:
@@ -1286,8 +1330,8 @@ def run(quick: bool = False, cases: Sequence[Case] | None = None,
     for case in cases if cases is not None else CASES:
         if quick and not case.quick:
             continue
-        if case.plugin not in have:
-            continue
+        if case.plugin in MI_LOCAL_PLUGINS and case.plugin not in have:
+            continue  # a plugin still being written: its rows wait for it
         row = run_case(case)
         rows.append(row)
         if progress is not None:
@@ -1298,7 +1342,8 @@ def run(quick: bool = False, cases: Sequence[Case] | None = None,
 COLUMNS = ("case", "worst finite", "NaN/inf of N", "pdf/eval consistency", "albedo", "result")
 
 
-def _cells(row: dict) -> list[str]:
+def row_cells(row: dict) -> list[str]:
+    """The row as the table's text cells (one per :data:`COLUMNS`)."""
     worst = row["worst_finite"]
     return [
         f"{row['plugin']}: {row['case']}",
@@ -1317,7 +1362,7 @@ def summary(rows: Sequence[dict]) -> str:
 
 def format_table(rows: Sequence[dict], width: int = 200) -> str:
     """A fixed-width text table (the last column is cut at ``width``)."""
-    cells = [list(COLUMNS)] + [_cells(r) for r in rows]
+    cells = [list(COLUMNS)] + [row_cells(r) for r in rows]
     widths = [max(len(c[i]) for c in cells) for i in range(len(COLUMNS) - 1)]
     widths = [min(w, 78) for w in widths]
     lines = []
@@ -1334,7 +1379,7 @@ def format_markdown(rows: Sequence[dict]) -> str:
     esc = [lambda s: str(s).replace("|", "\\|")][0]
     lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     for r in rows:
-        lines.append("| " + " | ".join(esc(c) for c in _cells(r)) + " |")
+        lines.append("| " + " | ".join(esc(c) for c in row_cells(r)) + " |")
     lines += ["", summary(rows)]
     return "\n".join(lines) + "\n"
 

@@ -234,3 +234,14 @@ def test_cli_writes_the_table_and_fails_on_a_failing_row(tmp_path, monkeypatch, 
     monkeypatch.setattr(stability, "CASES", ok + [bad])
     assert main(["stability", "--out", str(tmp_path / "b"), "-q"]) == 1
     assert "FAIL (accepted)" in capsys.readouterr().out
+
+
+def test_report_section_is_declared():
+    from mi_local.experiments import numerical_stability as ns
+
+    from mi_local.study.runner import BUDGETS
+
+    exp = ns.spec(BUDGETS["tiny"])
+    assert exp.name == "numerical_stability"
+    assert [p.name for p in exp.groups[0].pairs] == [name for name, _, _ in ns.LIMITS]
+    assert stability.COLUMNS[0] == "case" and stability.COLUMNS[-1] == "result"
