@@ -30,6 +30,7 @@ import drjit as dr
 import mitsuba as mi
 
 from mi_local.params import ParameterError, check_float, get_float, get_floats, opaque, scalar
+from mi_local.plugin import EmitterPlugin
 
 DEFAULT_ATTENUATION = "0, 0, 1"
 
@@ -125,8 +126,12 @@ def check_range(plugin: str, value: float) -> float:
     return check_float(plugin, "range", value, minimum=0.0, strict=True, allow_inf=True)
 
 
-class Attenuated:
-    """Mixin of the two lights: ``attenuation`` and ``range``, opaque and traversable."""
+class D3DLight(EmitterPlugin):
+    """Base of the two Direct3D lights: ``attenuation`` and ``range`` (opaque and
+    traversable) and the methods every delta-position light answers alike.
+
+    Subclasses set ``m_intensity`` and ``m_position_scalar``.
+    """
 
     def _init_attenuation(self, props: mi.Properties) -> None:
         name = self.NAME
@@ -151,6 +156,24 @@ class Attenuated:
     def _attenuation_string(self) -> str:
         k = ", ".join(f"{scalar(c):g}" for c in self.m_attenuation)
         return f"attenuation=({k}), range={scalar(self.m_range):g}"
+
+    # A delta-position light: no density over directions or positions, no
+    # emission on a surface hit, and a point-sized bounding box.
+
+    def pdf_direction(self, it, ds, active=True):
+        return mi.Float(0.0)
+
+    def pdf_position(self, ps, active=True):
+        return dr.select(active, mi.Float(1.0), 0.0)
+
+    def sample_wavelengths(self, si, sample, active=True):
+        return sample_wavelengths(self.m_intensity, si, sample, active)
+
+    def eval(self, si, active=True):
+        return mi.Spectrum(0.0)
+
+    def bbox(self):
+        return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(*self.m_position_scalar))
 
 
 # --------------------------------------------------------------------------

@@ -59,14 +59,13 @@ import drjit as dr
 import mitsuba as mi
 
 from mi_local.emitters._attenuation import (
-    Attenuated,
+    D3DLight,
     eval_intensity,
     finite_value,
     sample_wavelengths,
     to_light,
 )
 from mi_local.params import ParameterError, check_float, check_texture
-from mi_local.plugin import EmitterPlugin
 
 
 def read_position(props: mi.Properties, name: str, world_transform) -> list[float]:
@@ -89,7 +88,7 @@ def read_position(props: mi.Properties, name: str, world_transform) -> list[floa
     return p
 
 
-class D3DPoint(Attenuated, EmitterPlugin):
+class D3DPoint(D3DLight):
     NAME = "d3dpoint"
 
     def __init__(self, props: mi.Properties):
@@ -143,8 +142,6 @@ class D3DPoint(Attenuated, EmitterPlugin):
         value = eval_intensity(self.m_intensity, it, active) * self._attenuation(dist2)
         return ds, finite_value(value, active & valid)
 
-    def pdf_direction(self, it, ds, active=True):
-        return mi.Float(0.0)
 
     def eval_direction(self, it, ds, active=True):
         _, _, dist2, valid = to_light(ds.p - it.p)
@@ -159,17 +156,9 @@ class D3DPoint(Attenuated, EmitterPlugin):
         ps.delta = mi.Bool(True)
         return ps, dr.select(active, mi.Float(1.0), 0.0)
 
-    def pdf_position(self, ps, active=True):
-        return dr.select(active, mi.Float(1.0), 0.0)
 
-    def sample_wavelengths(self, si, sample, active=True):
-        return sample_wavelengths(self.m_intensity, si, sample, active)
 
-    def eval(self, si, active=True):
-        return mi.Spectrum(0.0)
 
-    def bbox(self):
-        return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(*self.m_position_scalar))
 
     def to_string(self) -> str:
         return (

@@ -79,7 +79,7 @@ import drjit as dr
 import mitsuba as mi
 
 from mi_local.emitters._attenuation import (
-    Attenuated,
+    D3DLight,
     cone_cosines,
     eval_intensity,
     finite_value,
@@ -88,7 +88,6 @@ from mi_local.emitters._attenuation import (
     to_light,
 )
 from mi_local.params import ParameterError, check_float, check_texture, get_float, opaque, scalar
-from mi_local.plugin import EmitterPlugin
 
 
 def check_cone(plugin: str, theta: float, phi: float, falloff: float) -> None:
@@ -104,7 +103,7 @@ def check_cone(plugin: str, theta: float, phi: float, falloff: float) -> None:
     check_float(plugin, "falloff", falloff, minimum=0.0)
 
 
-class D3DSpot(Attenuated, EmitterPlugin):
+class D3DSpot(D3DLight):
     NAME = "d3dspot"
 
     def __init__(self, props: mi.Properties):
@@ -190,8 +189,6 @@ class D3DSpot(Attenuated, EmitterPlugin):
         ds.pdf = dr.select(ds.dist > 0, 1.0, 0.0)  # the light at the point: no sample
         return ds, value
 
-    def pdf_direction(self, it, ds, active=True):
-        return mi.Float(0.0)
 
     def eval_direction(self, it, ds, active=True):
         return self._radiant(it, ds.p, active)[0]
@@ -206,17 +203,9 @@ class D3DSpot(Attenuated, EmitterPlugin):
         ps.delta = mi.Bool(True)
         return ps, dr.select(active, mi.Float(1.0), 0.0)
 
-    def pdf_position(self, ps, active=True):
-        return dr.select(active, mi.Float(1.0), 0.0)
 
-    def sample_wavelengths(self, si, sample, active=True):
-        return sample_wavelengths(self.m_intensity, si, sample, active)
 
-    def eval(self, si, active=True):
-        return mi.Spectrum(0.0)
 
-    def bbox(self):
-        return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(*self.m_position_scalar))
 
     def to_string(self) -> str:
         return (
