@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 
-from mi_local.study.runner import Budget, Experiment, Group, Pair, Setup
+from mi_local.study.runner import Budget, Experiment, Group, Pair, Setup, Table
 
 ORDER = 95
 
@@ -47,11 +47,24 @@ def spec(budget: Budget) -> Experiment:
         title="Numerical stability: extreme settings against their limits",
         description=__doc__.split("\n\n", 1)[1].replace("\n", " ").strip(),
         groups=[Group("limits", "extreme settings vs their limits, material_preview.xml "
-                      "under path", pairs,
-                      note="The stability table itself: `mi-local stability` "
-                           "(stability.md / .csv / .json beside this report when the "
-                           "experiment runs alone).")],
+                      "under path", pairs)],
+        tables=[Table("table", "The stability table: one row per case and plugin",
+                      stability_table,
+                      note="Each case runs N evaluations through the plugin; 'worst finite' is "
+                           "the largest finite output, 'consistency' compares weight with "
+                           "eval/pdf and the sampled pdf with pdf(). The fast rows run in "
+                           "quick mode, all rows (with renders) in full mode; also "
+                           "`mi-local stability`.")],
     )
+
+
+def stability_table(budget: Budget) -> tuple[list[str], list[list[str]], dict]:
+    """The table's columns, cells and rows (for results.json) at this budget."""
+    from mi_local import stability
+
+    rows = table(quick=not budget.full)
+    return (list(stability.COLUMNS), [stability.row_cells(r) for r in rows],
+            {"summary": stability.summary(rows), "rows": rows})
 
 
 def table(quick: bool = True) -> list[dict]:
@@ -59,16 +72,6 @@ def table(quick: bool = True) -> list[dict]:
     from mi_local import stability
 
     return stability.run(quick=quick)
-
-
-def table_cells(quick: bool = True) -> tuple[list[str], list[list[str]]]:
-    """(column names, text cells per row): the table as a report would lay it out.
-
-    The shared runner has no table element yet; this is the hook for one.
-    """
-    from mi_local import stability
-
-    return list(stability.COLUMNS), [stability.row_cells(r) for r in table(quick)]
 
 
 def main(argv: list[str] | None = None) -> int:

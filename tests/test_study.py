@@ -83,6 +83,17 @@ def test_report_end_to_end(tiny_report):
     assert seconds < 120
 
 
+def test_stability_table_is_a_report_section(tiny_report):
+    root, results, _ = tiny_report
+    section = next(e for e in results["experiments"] if e["name"] == "numerical_stability")
+    table = section["tables"][0]
+    assert table["columns"][0] == "case" and len(table["cells"]) > 100
+    assert all(len(row) == len(table["columns"]) for row in table["cells"])
+    assert all(r["passed"] for r in table["numbers"]["rows"])
+    page = (root / "out" / "report.html").read_text()
+    assert "The stability table" in page and table["cells"][0][0] in page
+
+
 def test_every_link_resolves(tiny_report):
     out = tiny_report[0] / "out"
     parser = _Links()

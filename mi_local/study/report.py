@@ -459,6 +459,12 @@ def render_html(sections: list[dict], header: dict, summary: list[dict]) -> str:
             out.extend(_figure(f) for f in b["figures"])
         if "mapping" in sec:
             out.append(_mapping_html(sec["mapping"]))
+        for t in sec.get("tables", []):
+            out.append(f"<h3>{html.escape(t['title'])}</h3>")
+            if t["note"]:
+                out.append(f"<p>{html.escape(t['note'])}</p>")
+            out.append(_table(t["columns"], [[html.escape(c) for c in row] for row in t["cells"]],
+                              left={0, len(t["columns"]) - 1}))
         comp = ", ".join(f"{html.escape(k)} {_fmt_t(v)}" for k, v in sec["compile_seconds"].items()
                          if v is not None)
         out.append(f"<p class='meta'>{sec['renders']} renders; section wall time "

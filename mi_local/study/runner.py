@@ -140,6 +140,20 @@ class MappingFit:
     ps: Sequence[float] = tuple(float(p) for p in np.geomspace(1, 1e4, 17))
 
 
+@dataclass(frozen=True)
+class Table:
+    """A table an experiment computes without rendering (e.g. the stability table).
+
+    ``compute(budget)`` returns (column names, text cells per row, numbers); the
+    numbers go to results.json, the cells to the page.
+    """
+
+    name: str
+    title: str
+    compute: Callable[[Budget], tuple[list[str], list[list[str]], object]]
+    note: str = ""
+
+
 @dataclass
 class Experiment:
     name: str
@@ -148,6 +162,7 @@ class Experiment:
     groups: list[Group] = field(default_factory=list)
     brdf: list[BRDFPlots] = field(default_factory=list)
     mapping: MappingFit | None = None
+    tables: list[Table] = field(default_factory=list)
 
 
 # ------------------------------------------------------------------- jobs
@@ -395,7 +410,8 @@ class Runner:
 
     def steps(self, exp: Experiment) -> int:
         """Progress-bar steps of ``exp``: its renders, BRDF figures and reductions."""
-        return len(self.plan(exp)) + len(exp.brdf) + sum(len(g.pairs) for g in exp.groups) + 1
+        return (len(self.plan(exp)) + len(exp.brdf) + len(exp.tables)
+                + sum(len(g.pairs) for g in exp.groups) + 1)
 
     def run(self, exp: Experiment) -> dict:
         """Render what is missing, reduce, draw; returns the experiment's JSON section."""
@@ -419,6 +435,15 @@ class Runner:
             self._tick()
         if mapping is not None:
             section["mapping"] = self._mapping_section(exp, mapping, fig_dir)
+        section["tables"] = []
+        for table in exp.tables:
+            self._set_desc(f"{exp.name}: table {table.name}")
+            columns, cells, numbers = table.compute(self.budget)
+            section["tables"].append({"name": table.name, "title": table.title,
+                                      "note": table.note, "columns": list(columns),
+                                      "cells": [list(map(str, c)) for c in cells],
+                                      "numbers": numbers})
+            self._tick()
         section["compile_seconds"] = {
             j.setup.label: self._compile_time(j.structure_key) for j in jobs}
         section["renders"] = len(jobs)
