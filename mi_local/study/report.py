@@ -486,7 +486,13 @@ def _mapping_html(m: dict) -> str:
              f"{m['n_directions']} direction pairs of a Rusinkiewicz grid {m['grid']} "
              f"(theta_i, theta_o &le; 80&deg;), {m['n_alpha']} alphas per distribution, "
              f"against F = 1 roughconductor. Table as CSV: <a href='{html.escape(m['csv'])}'>"
-             f"{html.escape(m['csv'])}</a>.</p>"]
+             f"{html.escape(m['csv'])}</a>.</p>",
+             "<p>Why the fit need not equal Walter's sqrt(2/(p+2)): Walter matches the "
+             "Blinn-Phong <i>distribution</i> of half vectors to Beckmann's D(h). A fit of whole "
+             "BRDFs also sees the microfacet factor G / (4 cos_i cos_o) and the coupling of a "
+             "microfacet lobe's height to its width (D ~ 1/alpha^2), which pull the fitted alpha "
+             "up; Phong's lobe around the mirror direction is about twice as narrow in theta_h "
+             "(cos^p(2 theta_h) at normal incidence), which pulls it down.</p>"]
     parts.extend(_figure(f) for f in m["figures"])
     parts.append(_table(["p", "Walter alpha"] + [f"fit {k} (vs Walter)" for k in keys], rows))
     return "\n".join(parts)
