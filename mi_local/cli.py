@@ -1,6 +1,8 @@
 """The ``mi-local`` command line.
 
     mi-local render SCENE.xml [-o OUT] [--spp N] [--variant V] [-D key=value ...]
+    mi-local report [--quick|--full] [--out DIR] [--only NAME ...]   (mi_local.study.cli)
+    mi-local stability [--quick] [--out DIR]                        (mi_local.stability)
 
 Bad input (a missing file, malformed XML, an unknown plugin, a bad parameter or
 flag) is answered with one line on stderr that names the file and the
@@ -13,7 +15,7 @@ import argparse
 import re
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 EXIT_USAGE = 2
@@ -131,7 +133,8 @@ def cmd_render(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="mi-local", description=__doc__.split("\n\n")[0])
+    parser = _Parser(prog="mi-local", description="Render scenes with the mi_local plugins, "
+                     "run the physical-vs-empirical report, or the stability table.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -148,13 +151,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--debug", action="store_true", help="show tracebacks")
     r.set_defaults(func=cmd_render)
 
-    for add in EXTRA_COMMANDS:
-        add(sub)
+    # the report and stability commands live beside the code they drive
+    from mi_local.stability import add_stability_command
+    from mi_local.study.cli import add_report_command
+
+    add_report_command(sub)
+    add_stability_command(sub)
     return parser
-
-
-#: Functions ``add(subparsers)`` that register further subcommands.
-EXTRA_COMMANDS: list[Callable] = []
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -182,12 +185,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
               file=sys.stderr)
         return 1
-
-
-from mi_local.study.cli import add_report_command  # noqa: E402, I001
-EXTRA_COMMANDS.append(add_report_command)
-from mi_local.stability import add_stability_command  # noqa: E402, I001
-EXTRA_COMMANDS.append(add_stability_command)
 
 
 if __name__ == "__main__":
