@@ -196,3 +196,23 @@ def test_fitted_mapping_close_to_walter_mid_range():
 def test_scenes_found_from_package():
     path = scenes.find_scene("material_preview.xml")
     assert path.is_file() and path.parent.name == "scenes"
+
+
+def test_summary_time_to_target_rule():
+    """A sweep reaches 1% when its slowest step does; strategies when the fastest does."""
+    from mi_local.study.report import summary_rows
+
+    def group(overlay, times):
+        return {"name": "g", "title": "g", "sweep": "p", "overlay": overlay,
+                "pairs": [{"x": float(i), "name": f"p{i}", "empirical": f"e{i}",
+                           "convergence": {"bias": 0.001, "bias_significant": True,
+                                           "time_to_target": t, "time_stops_improving": 0.5}}
+                          for i, t in enumerate(times)]}
+
+    sections = [{"name": "s", "groups": [group(False, [0.2, 9.0]), group(True, [0.2, 9.0]),
+                                         group(False, [0.2, None])]}]
+    sweep, overlay, unreached = summary_rows(sections)
+    assert sweep["time_to_1pct"] == 9.0
+    assert overlay["time_to_1pct"] == 0.2
+    assert unreached["time_to_1pct"] is None
+    assert "stops improving after 500 ms" in sweep["finding"]

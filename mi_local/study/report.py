@@ -259,7 +259,9 @@ def finding(group: dict) -> str:
         text += f"; reaches 1% relMSE within {_fmt_t(t if math.isfinite(t) else None)}"
     stops = [c["time_stops_improving"] for c in conv if c["time_stops_improving"]]
     if stops:
-        text += f"; stops improving after {_fmt_t(min(stops))}-{_fmt_t(max(stops))}"
+        span = (_fmt_t(min(stops)) if min(stops) == max(stops)
+                else f"{_fmt_t(min(stops))}-{_fmt_t(max(stops))}")
+        text += f"; stops improving after {span}"
     return text
 
 
@@ -273,8 +275,11 @@ def summary_rows(sections: list[dict]) -> list[dict]:
             rows.append({
                 "experiment": sec["name"], "group": g["name"], "title": g["title"],
                 "bias_min": min(biases), "bias_max": max(biases),
-                "time_to_1pct": None if any(t is None for t in times) and not g["overlay"]
-                else min((t for t in times if t is not None), default=None),
+                # a sweep reaches 1% when its slowest step does; a set of strategies
+                # when its fastest one does (the rule stated under the summary table)
+                "time_to_1pct": (min((t for t in times if t is not None), default=None)
+                                 if g["overlay"] else
+                                 None if any(t is None for t in times) else max(times)),
                 "time_to_1pct_all": times,
                 "finding": finding(g),
             })
