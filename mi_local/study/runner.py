@@ -62,7 +62,7 @@ class Budget:
 BUDGETS: dict[str, Budget] = {
     "tiny": Budget("tiny", 24, 64, 16, (24, 8, 8), 48, 1 << 12),
     "quick": Budget("quick", 64, 512, 64, (48, 16, 16), 96, 1 << 16),
-    # full: sized to finish in about an hour on 2 cores (the quick run takes ~2 min)
+    # full: 24 min measured on 2 cores with an empty cache (quick: about 1.5 min)
     "full": Budget("full", 128, 2048, 512, (90, 45, 45), 160, 1 << 18, full=True),
 }
 
