@@ -48,7 +48,7 @@ def spec(budget: Budget) -> Experiment:
         description=__doc__.split("\n\n", 1)[1].replace("\n", " ").strip(),
         groups=[Group("limits", "extreme settings vs their limits, material_preview.xml "
                       "under path", pairs)],
-        tables=[Table("table", "The stability table: one row per case and plugin",
+        tables=[Table("stability", "The stability table: one row per case and plugin",
                       stability_table,
                       note="Each case runs N evaluations through the plugin; 'worst finite' is "
                            "the largest finite output, 'consistency' compares weight with "
