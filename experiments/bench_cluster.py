@@ -5,7 +5,8 @@
                                         [--units 300]
 
 Each configuration runs ``mi-local report`` as its own process, exactly as a
-user would, on an empty cache (``in-process``: no flag; ``NxT``: ``--workers N
+user would on a fresh machine: an empty render cache and an empty HOME (so an
+empty drjit kernel cache too) (``in-process``: no flag; ``NxT``: ``--workers N
 --threads-per-worker T``), the configurations in turn ``--repeats`` times (so
 that other load hits them alike), and the table gives the fastest wall time of
 each (worker start-up included), the CPU seconds of its whole process tree, the
@@ -33,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from mi_local import cluster
+from mi_local.io import write_json
 
 
 def null_unit(variant: str, i: int) -> tuple[np.ndarray, dict]:
@@ -43,9 +45,10 @@ def null_unit(variant: str, i: int) -> tuple[np.ndarray, dict]:
 
 
 def report_run(config: str, budget: str, only: list[str], root: Path) -> dict:
-    """One ``mi-local report`` on an empty cache; its wall time and counts."""
-    out, cache = root / config / "rep", root / config / "cache"
+    """One ``mi-local report`` on an empty cache and an empty HOME; its wall time and counts."""
+    out, cache, home = root / config / "rep", root / config / "cache", root / config / "home"
     shutil.rmtree(root / config, ignore_errors=True)
+    home.mkdir(parents=True)
     cmd = [sys.executable, "-m", "mi_local.cli", "report", "--budget", budget, "-q",
            "--out", str(out), "--cache", str(cache)]
     if only:
@@ -55,13 +58,14 @@ def report_run(config: str, budget: str, only: list[str], root: Path) -> dict:
         cmd += ["--workers", n, "--threads-per-worker", t]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True)
+    subprocess.run(cmd, check=True, env={**os.environ, "HOME": str(home)})
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     header = json.loads((out / "results.json").read_text())["header"]
     return {"config": config, "wall_seconds": wall, "cpu_seconds": cpu,
-            "rendered": header["cache"]["rendered"], "report_seconds": header["wall_seconds"]}
+            "rendered": header["cache"]["rendered"], "report_seconds": header["wall_seconds"],
+            "date": header["date"], "out": str(out)}
 
 
 def unit_overhead(units: int, variant: str = "llvm_ad_rgb") -> dict:
@@ -102,16 +106,27 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--configs", nargs="+", default=["in-process", "2x1", "1x2"])
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--units", type=int, default=300)
-    parser.add_argument("--json", default=None, help="also write the numbers here")
+    parser.add_argument("--json", default=None,
+                        help="also write the numbers here (after every run, atomically)")
+    parser.add_argument("--keep", default=None, metavar="DIR",
+                        help="keep each run's report in DIR/CONFIG-REPEAT (default: delete)")
     args = parser.parse_args(argv)
     root = Path(tempfile.mkdtemp(prefix="mi_local_bench_cluster_"))
     runs: list[dict] = []
     try:
-        for _ in range(args.repeats):
+        for rep in range(args.repeats):
             for config in args.configs:
                 runs.append(report_run(config, args.budget, args.only, root))
+                if args.keep:
+                    kept = Path(args.keep) / f"{config}-{rep}"
+                    shutil.rmtree(kept, ignore_errors=True)
+                    shutil.copytree(runs[-1]["out"], kept)
+                    runs[-1]["out"] = str(kept)
                 print(f"{config}: {runs[-1]['wall_seconds']:.1f} s, load "
                       f"{os.getloadavg()[0]:.1f}", file=sys.stderr, flush=True)
+                if args.json:
+                    write_json(Path(args.json), {"runs": runs, "budget": args.budget,
+                                                 "only": args.only, "complete": False})
     finally:
         shutil.rmtree(root, ignore_errors=True)
     rows = [min((r for r in runs if r["config"] == c), key=lambda r: r["wall_seconds"])
@@ -133,9 +148,9 @@ def main(argv: list[str] | None = None) -> int:
           f"in-process {over['in_process'] * 1e3:.3f} ms; {os.cpu_count()} cores, "
           f"load average {load:.1f} at the end")
     if args.json:
-        Path(args.json).write_text(json.dumps({"runs": runs, "rows": rows, "overhead": over,
-                                               "load": load},
-                                              indent=1))
+        write_json(Path(args.json), {"runs": runs, "rows": rows, "overhead": over, "load": load,
+                                     "budget": args.budget, "only": args.only,
+                                     "complete": True})
     return 0
 
 

@@ -28,7 +28,7 @@ from mi_local.study.spec import (
 
 ORDER = 10
 SWEEP = {"tiny": (10.0, 1000.0), "quick": (10.0, 1000.0),  # quick: within its 3 minutes
-         "full": (3.0, 10.0, 30.0, 100.0, 300.0, 1000.0, 3000.0, 10000.0)}
+         "full": (3.0, 10.0, 30.0, 100.0, 1000.0, 10000.0)}
 KD = [0.5, 0.15, 0.1]
 KS_PLASTIC = 0.04
 IOR = 1.49

@@ -78,6 +78,12 @@ def test_report_end_to_end(tiny_report):
     assert len(results["summary"]) >= 3 and all(r["finding"] for r in results["summary"])
     mapping = results["experiments"][1]["mapping"]
     assert (out / mapping["csv"]).read_text().startswith("p,walter_alpha")
+    findings = (out / "findings.md").read_text().splitlines()
+    assert header["date"] in findings[0] and header["cpu"] in findings[0]
+    rows = [line for line in findings if line.startswith("| `")]
+    assert len(rows) == len(results["summary"])
+    assert all(r["finding"].replace("|", "/") in line
+               for r, line in zip(results["summary"], rows, strict=True))
 
 
 def test_identical_models_tie_and_time_axes_are_monotone(tiny_report):
@@ -105,19 +111,28 @@ def test_identical_models_tie_and_time_axes_are_monotone(tiny_report):
 
 def test_every_mapped_pair_has_three_mappings(tiny_report):
     _, results = tiny_report
-    phong = next(e for e in results["experiments"] if e["name"] == "phong_vs_microfacet")
-    pairs = [p for g in phong["groups"] for p in g["pairs"]]
+    mapped = ("phong_vs_microfacet", "glossy_refraction")
+    pairs = [p for e in results["experiments"] if e["name"] in mapped
+             for g in e["groups"] for p in g["pairs"]]
+    assert {p["reference"].split()[0] for p in pairs} >= {"roughconductor", "roughdielectric"}
     assert pairs and all("mapping" in p for p in pairs)
     for p in pairs:
         m = p["mapping"]
-        assert m["brdf_fit"]["alpha"] == p["params_reference"]["alpha"]
+        assert m["brdf_fit"]["alpha"] == p["params_reference"][m["parameter"]]
         assert m["walter"]["alpha"] == pytest.approx(float(brdf.walter_alpha(m["p"])))
         lo, hi = m["image_fit"]["bracket"]
+        assert lo <= min(m["walter"]["alpha"], m["brdf_fit"]["alpha"]) / 2.4
+        assert hi >= max(m["walter"]["alpha"], m["brdf_fit"]["alpha"]) * 2.4
         assert lo <= m["image_fit"]["alpha"] <= hi
         assert m[m["best"]]["bias"] == min(m[k]["bias"] for k in ("walter", "brdf_fit",
                                                                     "image_fit"))
-    rows = [r for r in results["summary"] if r["experiment"] == "phong_vs_microfacet"]
-    assert all(r["finding"].startswith("best physical match: ") for r in rows)
+        assert m["image_fit"]["bias"] == m[m["best"]]["bias"]  # the best alpha evaluated
+        # the same direction and weight as the pair's own bias: at the BRDF fit they agree
+        # within the noise of 8 spp (the reversed relMSE was 100x off for dim targets)
+        bias = p["convergence"]["bias"]
+        assert bias / 3 - 0.01 < m["brdf_fit"]["bias"] < 3 * bias + 0.01, (p["name"], m, bias)
+    rows = [r for r in results["summary"] if r["experiment"] in mapped]
+    assert rows and all(r["finding"].startswith("best physical match: ") for r in rows)
 
 
 def test_results_validate_against_the_shipped_schema(tiny_report):
@@ -256,6 +271,33 @@ def test_fitted_mapping_close_to_walter_mid_range():
         assert np.all(np.diff(m["fits"][name]["alpha"]) < 0)  # sharper lobe, smaller alpha
 
 
+def test_transmissive_mapping_fit():
+    """glossydielectric is fitted to roughdielectric over its whole BSDF; reflection-only
+    and transmissive models are not mixed."""
+    eta = 1.5
+    wi, wo = brdf.refraction_grid(8, 6, 4, eta)
+    assert np.all(wi[:, 2] > 0) and np.all(wo[:, 2] < 0)
+    sin_i = np.hypot(wi[:, 0], wi[:, 1])
+    nearest = np.einsum("ij,ij->i", wo, np.stack(  # delta = 0 is the Snell direction
+        [-sin_i / eta, 0 * sin_i, -np.sqrt(1 - (sin_i / eta) ** 2)], axis=1)).max()
+    assert nearest > 0.999
+    wi_out, _ = brdf.refraction_grid(8, 6, 4, 1 / eta)  # beyond the critical angle: dropped
+    assert np.hypot(wi_out[:, 0], wi_out[:, 1]).max() < 1 / eta
+    ps = [10.0, 100.0, 1000.0]
+    m = brdf.fit_mapping(["glossydielectric"], ["beckmann"], ps, grid=(32, 12, 12),
+                         n_alpha=64, int_ior="bk7")
+    assert m["eta"] == pytest.approx(1.5046, abs=1e-3)
+    alpha = np.asarray(m["fits"]["glossydielectric/beckmann"]["alpha"])
+    assert np.all(np.diff(alpha) < 0)
+    # a refracted lobe turns a facet tilt into a deviation (eta - 1) / eta of it, not 2x as
+    # a reflection does: the fitted alpha lies well above Walter's (measured 1.7x)
+    assert np.all((alpha / brdf.walter_alpha(ps) > 1.2) & (alpha / brdf.walter_alpha(ps) < 3))
+    with pytest.raises(ValueError, match="phong"):
+        brdf.fit_mapping(["phong"], ["beckmann"], ps, int_ior="bk7")
+    with pytest.raises(ValueError, match="glossydielectric"):
+        brdf.fit_mapping(["glossydielectric"], ["beckmann"], ps)
+
+
 def test_interval_logic():
     """95 % intervals from Student's t; a verdict only outside the noise."""
     from mi_local.study import convergence as cv
@@ -337,6 +379,8 @@ def test_golden_section_and_cross_relmse():
     est = cv.cross_relmse(a, b, target)
     assert est == pytest.approx((0.05 / 0.51) ** 2, rel=0.15)
     assert ((a - target) ** 2 / 0.51**2).mean() > 3 * est  # the plain relMSE sees the noise
+    weight = np.full_like(target, 1.0)  # relative to another fixed image
+    assert cv.cross_relmse(a, b, target, weight) == pytest.approx((0.05 / 1.01) ** 2, rel=0.15)
 
 
 def test_ladders_are_bit_reproducible(tmp_path):

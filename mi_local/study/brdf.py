@@ -11,7 +11,11 @@
   a MERL-like Rusinkiewicz grid (theta_h spaced quadratically so that narrow
   lobes are resolved; theta_i, theta_o <= 80 deg). The grid of alphas is evaluated once per distribution;
   each exponent then costs one plugin evaluation, and a parabola through the
-  three best grid points (in log alpha) refines the minimum.
+  three best grid points (in log alpha) refines the minimum. A transmissive
+  model (``glossydielectric``) is fitted to ``roughdielectric`` of the same
+  index over its whole BSDF: that reflection grid on both sides of the surface
+  and :func:`refraction_grid` (directions around the Snell direction) into and
+  out of the interior, since a ray through glass crosses both ways.
 
 Parameters that a fit varies (``exponent``, ``alpha``) are changed in place
 through ``mi.traverse``: one kernel per plugin, no recompilation.
@@ -123,40 +127,107 @@ def rusinkiewicz_grid(n_h: int, n_d: int, n_phi: int,
     return wi[keep], wo[keep]
 
 
-def empirical_dict(model: str, p: float) -> dict:
-    """A pure-lobe, energy-normalized model (k_d = 0, k_s = 1) for the mapping fit."""
+def refraction_grid(n_h: int, n_d: int, n_phi: int, eta: float,
+                    max_theta_deg: float = 80.0) -> tuple[np.ndarray, np.ndarray]:
+    """(wi, wo) pairs for a transmission lobe of relative index ``eta`` (wi above the
+    surface): wi at ``n_d`` incidences up to ``max_theta_deg`` (in the xz plane:
+    isotropy), wo at angles delta from the Snell direction t spaced quadratically up to
+    90 deg (``n_h``, so that narrow lobes are resolved) and ``n_phi`` azimuths around t
+    over half a circle (the plane of incidence is a mirror plane). wo beyond
+    ``max_theta_deg`` from the -z axis, and incidences beyond the critical angle
+    (eta < 1), are dropped."""
+    ti = (np.arange(n_d) + 0.5) / n_d * math.radians(max_theta_deg)
+    delta = (((np.arange(n_h) + 0.5) / n_h) ** 2) * (math.pi / 2)
+    psi = (np.arange(n_phi) + 0.5) / n_phi * math.pi
+    ti, delta, psi = (a.ravel() for a in np.meshgrid(ti, delta, psi, indexing="ij"))
+    sin_t = np.sin(ti) / eta
+    ok = sin_t < 1.0
+    ti, delta, psi, sin_t = ti[ok], delta[ok], psi[ok], sin_t[ok]
+    wi = np.stack([np.sin(ti), np.zeros_like(ti), np.cos(ti)], axis=1)
+    cos_t = np.sqrt(1.0 - sin_t**2)
+    t = np.stack([-sin_t, np.zeros_like(ti), -cos_t], axis=1)  # Snell, below the surface
+    u = np.stack([cos_t, np.zeros_like(ti), -sin_t], axis=1)  # t's frame: u, y, t
+    v = np.tile([0.0, 1.0, 0.0], (len(ti), 1))
+    wo = (np.cos(delta)[:, None] * t + (np.sin(delta) * np.cos(psi))[:, None] * u
+          + (np.sin(delta) * np.sin(psi))[:, None] * v)
+    keep = wo[:, 2] < -math.cos(math.radians(max_theta_deg))
+    return wi[keep], wo[keep]
+
+
+#: empirical models with a transmitted lobe: fitted to roughdielectric, not roughconductor
+TRANSMISSIVE = ("glossydielectric",)
+
+
+def empirical_dict(model: str, p: float, int_ior: float | str | None = None) -> dict:
+    """The empirical side of the mapping fit: a pure-lobe, energy-normalized model (k_d = 0,
+    k_s = 1), or for a transmissive model the dielectric of index ``int_ior``."""
+    if model in TRANSMISSIVE:
+        return {"type": model, "exponent": float(p), "int_ior": int_ior or 1.5}
     return {"type": model, "diffuse_reflectance": 0.0, "specular_reflectance": 1.0,
             "exponent": float(p), "normalization": "energy"}
 
 
-def microfacet_dict(distribution: str, alpha: float) -> dict:
-    """The F = 1 rough conductor that the lobe is fitted to."""
+def microfacet_dict(distribution: str, alpha: float, int_ior: float | str | None = None
+                    ) -> dict:
+    """The physical side of the mapping fit: the F = 1 rough conductor, or (``int_ior``
+    given) the rough dielectric of that index."""
+    if int_ior is not None:
+        return {"type": "roughdielectric", "distribution": distribution, "alpha": float(alpha),
+                "int_ior": int_ior}
     return {"type": "roughconductor", "material": "none", "distribution": distribution,
             "alpha": float(alpha)}
 
 
+def fit_directions(grid: tuple[int, int, int], eta: float | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The mapping fit's (wi, wo): the Rusinkiewicz grid; with ``eta`` (a dielectric) the
+    whole BSDF instead, light arriving from either side: reflection outside and inside
+    (the grid with z negated) and refraction in (``eta``) and out (``1 / eta``)."""
+    wi, wo = rusinkiewicz_grid(*grid)
+    if eta is None:
+        return wi, wo
+    flip = np.array([1.0, 1.0, -1.0])
+    ti, to = refraction_grid(*grid, eta=eta)
+    ui, uo = refraction_grid(*grid, eta=1.0 / eta)
+    return (np.concatenate([wi, wi * flip, ti, ui * flip]),
+            np.concatenate([wo, wo * flip, to, uo * flip]))
+
+
 def fit_mapping(models: Sequence[str], distributions: Sequence[str], ps: Sequence[float],
                 grid: tuple[int, int, int] = (48, 16, 16), n_alpha: int = 96,
-                alpha_range: tuple[float, float] = (1e-3, 1.5), progress=None) -> dict:
+                alpha_range: tuple[float, float] = (1e-3, 1.5), progress=None,
+                int_ior: float | str | None = None) -> dict:
     """Fitted alpha(p) for each (model, distribution); see the module docstring.
 
+    ``int_ior`` (a number or a name of Mitsuba's table) selects the transmissive fit:
+    every model must then be in :data:`TRANSMISSIVE`, and none of them otherwise.
     Returns ``{"p": [...], "walter": [...], "fits": {"phong/beckmann": {"alpha": [...],
     "residual": [...]}, ...}}``; ``residual`` is the RMS cube-root error at the optimum
     relative to the RMS of the empirical lobe's cube root (0 = identical).
     """
-    wi, wo = rusinkiewicz_grid(*grid)
+    wrong = [m for m in models if (m in TRANSMISSIVE) != (int_ior is not None)]
+    if wrong:
+        raise ValueError(f"mapping fit: model(s) {', '.join(wrong)} "
+                         + ("need int_ior (a transmissive fit)" if int_ior is None else
+                            "have no transmitted lobe; leave int_ior out"))
+    eta = None
+    if int_ior is not None:
+        eta = float(np.ravel(mi.traverse(mi.load_dict(microfacet_dict("beckmann", 0.1,
+                                                                      int_ior)))["eta"])[0])
+    wi, wo = fit_directions(grid, eta)
     alphas = np.geomspace(alpha_range[0], alpha_range[1], n_alpha)
     log_a = np.log(alphas)
     out: dict = {"p": [float(p) for p in ps], "walter": walter_alpha(ps).tolist(), "fits": {},
-                 "grid": list(grid), "n_directions": int(len(wi)), "n_alpha": n_alpha}
+                 "grid": list(grid), "n_directions": int(len(wi)), "n_alpha": n_alpha,
+                 "int_ior": int_ior, "eta": eta}
     for dist in distributions:
-        ref = mi.load_dict(microfacet_dict(dist, alphas[0]))
+        ref = mi.load_dict(microfacet_dict(dist, alphas[0], int_ior))
         table = np.empty((n_alpha, len(wi)))
         for i, a in enumerate(alphas):
             set_param(ref, "alpha", float(a))
             table[i] = np.cbrt(eval_cos(ref, wi, wo)[:, 0])
         for model in models:
-            emp = mi.load_dict(empirical_dict(model, ps[0]))
+            emp = mi.load_dict(empirical_dict(model, ps[0], int_ior))
             fit_a, resid = [], []
             for p in ps:
                 set_param(emp, "exponent", float(p))

@@ -301,12 +301,15 @@ def analyse(spp: Sequence[int], t_emp: Sequence[Sequence[float]],
 RELMSE_EPS = 0.01  # pbrt's, as in mi_local.metrics
 
 
-def cross_relmse(a: np.ndarray, b: np.ndarray, target: np.ndarray) -> float:
-    """An unbiased estimate of relMSE(E[a], target) from two independent renders a, b:
-    mean of (a - t)(b - t) / (t + eps)^2. The renders' variance cancels in expectation,
-    so a noisy search still aims at the converged image's bias."""
+def cross_relmse(a: np.ndarray, b: np.ndarray, target: np.ndarray,
+                 weight: np.ndarray | None = None) -> float:
+    """An unbiased estimate of the relMSE between E[a] and ``target`` from two independent
+    renders a, b: mean of (a - t)(b - t) / (w + eps)^2, relative to ``weight`` w (default:
+    the target itself; a fixed image, so that the estimate stays unbiased). The renders'
+    variance cancels in expectation, so a noisy search still aims at the converged bias."""
     a, b, t = (np.asarray(x, np.float64) for x in (a, b, target))
-    return float(((a - t) * (b - t) / (t + RELMSE_EPS) ** 2).mean())
+    w = t if weight is None else np.asarray(weight, np.float64)
+    return float(((a - t) * (b - t) / (w + RELMSE_EPS) ** 2).mean())
 
 
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0

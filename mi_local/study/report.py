@@ -193,13 +193,38 @@ def write_section(out_dir: Path, section: dict) -> None:
     io.write_json(Path(out_dir) / "sections" / f"{section['name']}.json", section)
 
 
+def findings_markdown(summary: list[dict], header: dict) -> str:
+    """The summary as a Markdown table under a line naming the run (the README's
+    "What the full report found" is this file of a ``--full`` run, copied)."""
+    wall = header.get("wall_seconds")
+    flag = (f"--{header['budget']}" if header["budget"] in ("quick", "full")
+            else f"--budget {header['budget']}")
+    lines = [f"From `mi-local report {flag}` run on {header['date']} "
+             f"(mi_local {header['mi_local']}, Mitsuba {header['mitsuba']}, drjit "
+             f"{header['drjit']}, LLVM {header['llvm']}, {header['variant']}; {header['cpu']}, "
+             f"{header['cores']} cores, {header['threads']} drjit threads"
+             + (f"; {wall / 60:.1f} minutes" if wall else "") + "). Bias: the relMSE "
+             "between the pair's converged images (at the BRDF-space fit where the "
+             "roughness is mapped), over the group's pairs.", "",
+             "| comparison | bias (relMSE) | finding |", "|---|---|---|"]
+    for row in summary:
+        lo, hi = row["bias_min"], row["bias_max"]
+        bias = _g(lo) if _g(lo) == _g(hi) else f"{_g(lo)} - {_g(hi)}"
+        text = row["finding"].replace("|", "/")
+        lines.append(f"| `{row['experiment']}`: {row['title'].replace('|', '/')} | {bias} "
+                     f"| {text} |")
+    return "\n".join(lines) + "\n"
+
+
 def write_report(out_dir: Path, sections: list[dict], header: dict) -> Path:
-    """Write ``report.html`` and ``results.json``; returns the HTML path."""
+    """Write ``report.html``, ``results.json`` and ``findings.md`` (the summary as
+    Markdown); returns the HTML path."""
     out_dir = Path(out_dir)
     summary = summary_rows(sections)
     io.write_json(out_dir / "results.json",
                   {"header": header, "summary": summary, "experiments": sections})
     colorbar_png(out_dir)
+    io.write_text(out_dir / "findings.md", findings_markdown(summary, header))
     io.write_text(out_dir / "report.html", render_html(sections, header, summary))
     return out_dir / "report.html"
 
@@ -290,15 +315,16 @@ def _group_html(g: dict) -> str:
             + (" <b>best</b>" if p["mapping"]["best"] == k else "") for k in MAPPINGS]
             for p in mapped]
         m0 = mapped[0]["mapping"]
-        parts.append(f"<p class='meta'>The physical roughness three ways: alpha / bias (relMSE "
-                     f"against the empirical converged image, estimated from two renders of "
-                     f"{m0['bias_spp']} spp with fixed seeds whose own noise cancels; the "
-                     f"image-space fit is a golden-section search on log alpha over "
-                     f"[BRDF fit / 2.5, x 2.5] at {m0['search_spp']} spp, or the BRDF fit "
-                     f"itself where the search found nothing closer). Note the direction: "
-                     f"here the empirical image is the reference of the relMSE, in the bias "
-                     f"column above the physical one. The curves and tables above use the "
-                     f"BRDF-space fit.</p>")
+        parts.append(f"<p class='meta'>The physical roughness three ways: alpha / bias (the "
+                     f"relMSE between the physical image at that alpha and the empirical "
+                     f"converged image, relative to the pair's physical converged image, as "
+                     f"the bias column above, which it equals at the BRDF-space fit up to "
+                     f"noise; estimated from two renders of {m0['bias_spp']} spp with fixed "
+                     f"seeds whose own noise cancels. The image-space fit is a golden-section "
+                     f"search on log alpha from the smaller mapping / 2.5 to the larger x 2.5 "
+                     f"at {m0['search_spp']} spp, or one of the mappings itself where the "
+                     f"search found nothing closer). The curves and tables above use the BRDF-space "
+                     f"fit.</p>")
         parts.append(_table(["pair", "Walter alpha / bias", "BRDF-space fit alpha / bias",
                              "image-space fit alpha / bias"], rows))
     parts.append(_images_html(g))
@@ -432,18 +458,25 @@ def _mapping_html(m: dict) -> str:
         rows.append([_g(p), _g(m["walter"][i])] + [
             f"{m['fits'][k]['alpha'][i]:.4g} ({m['fits'][k]['alpha'][i] / m['walter'][i]:.2f}x)"
             for k in keys])
+    against = ("F = 1 roughconductor" if m.get("int_ior") is None else
+               f"roughdielectric of int_ior {html.escape(str(m['int_ior']))} (eta "
+               f"{m['eta']:.4f}), over its whole BSDF: the grid on both sides of the surface "
+               f"and as many pairs around the Snell direction (the angle from it spaced "
+               f"quadratically) into and out of the interior")
     parts = ["<h3>Exponent to roughness</h3>",
              f"<p>Least squares in BRDF space, cube-root-weighted L2 (Ngan et al. 2005) over "
              f"{m['n_directions']} direction pairs of a Rusinkiewicz grid {m['grid']} "
              f"(theta_i, theta_o &le; 80&deg;), {m['n_alpha']} alphas per distribution, "
-             f"against F = 1 roughconductor. Table as CSV: <a href='{html.escape(m['csv'])}'>"
-             f"{html.escape(m['csv'])}</a>.</p>",
-             "<p>Why the fit need not equal Walter's sqrt(2/(p+2)): Walter matches the "
-             "Blinn-Phong <i>distribution</i> of half vectors to Beckmann's D(h). A fit of whole "
-             "BRDFs also sees the microfacet factor G / (4 cos_i cos_o) and the coupling of a "
-             "microfacet lobe's height to its width (D ~ 1/alpha^2), which pull the fitted alpha "
-             "up; Phong's lobe around the mirror direction is about twice as narrow in theta_h "
-             "(cos^p(2 theta_h) at normal incidence), which pulls it down.</p>"]
+             f"against {against}. Table as CSV: <a href='{html.escape(m['csv'])}'>"
+             f"{html.escape(m['csv'])}</a>.</p>"]
+    if m.get("int_ior") is None:  # the reasons below are the reflection lobes'
+        parts.append(
+            "<p>Why the fit need not equal Walter's sqrt(2/(p+2)): Walter matches the "
+            "Blinn-Phong <i>distribution</i> of half vectors to Beckmann's D(h). A fit of whole "
+            "BRDFs also sees the microfacet factor G / (4 cos_i cos_o) and the coupling of a "
+            "microfacet lobe's height to its width (D ~ 1/alpha^2), which pull the fitted alpha "
+            "up; Phong's lobe around the mirror direction is about twice as narrow in theta_h "
+            "(cos^p(2 theta_h) at normal incidence), which pulls it down.</p>")
     parts.extend(_figure(f) for f in m["figures"])
     parts.append(_table(["p", "Walter alpha"] + [f"fit {k} (vs Walter)" for k in keys], rows))
     return "\n".join(parts)

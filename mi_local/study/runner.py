@@ -74,7 +74,7 @@ MAX_REPEATS = 64  # a pass is repeated at most this often to fill the timing tar
 SCENES_KEPT = 12  # loaded scenes kept at once (least recently used go first)
 WARM_SEED = 12345
 FIT_SEEDS = (777, 778)  # the image-space fit's two renders (common random numbers)
-IMAGE_FIT_ITERS = 5
+IMAGE_FIT_ITERS = 6
 
 
 def ladder_seed(k: int, index: int) -> int:
@@ -387,6 +387,8 @@ class Runner:
         fields = {"mapping": 2, "models": list(spec.models), "dists": list(spec.distributions),
                   "ps": ps, "grid": list(self.budget.fit_grid), "alphas": self.budget.fit_alphas,
                   "variant": _variant(), "versions": versions()}
+        if spec.int_ior is not None:  # reflection-only keys stay as they were
+            fields["int_ior"] = spec.int_ior
         key = make_key(fields)
         hit = self.cache.load(key)
         if hit is not None:
@@ -394,7 +396,7 @@ class Runner:
         self._set_desc(f"{exp.name}: fitting exponent -> alpha")
         t0 = time.perf_counter()
         mapping = brdf.fit_mapping(spec.models, spec.distributions, ps, self.budget.fit_grid,
-                                   self.budget.fit_alphas)
+                                   self.budget.fit_alphas, int_ior=spec.int_ior)
         mapping["seconds"] = time.perf_counter() - t0
         self.cache.store(key, np.zeros(1, np.float32), {"mapping": mapping})
         return mapping
@@ -473,7 +475,7 @@ class Runner:
             fitted = self._fitted.get((exp.name, group.name, pair.name))
             if fitted is not None:
                 self._set_desc(f"{exp.name}: image-space fit {pair.name}")
-                numbers["mapping"] = self.three_mappings(pair, *fitted, emp)
+                numbers["mapping"] = self.three_mappings(pair, *fitted, emp, ref)
             out["pairs"].append(numbers)
             converged.append((emp, ref))
             equal_time.append(same_time)
@@ -481,17 +483,21 @@ class Runner:
         return out, converged, equal_time
 
     def three_mappings(self, pair: Pair, name: str, fitted: FittedAlpha,
-                       target: np.ndarray) -> dict:
+                       target: np.ndarray, weight: np.ndarray) -> dict:
         """The reference's roughness three ways (Walter's, the BRDF-space fit, the image-space
-        fit: golden section on log alpha, the BRDF fit / 2.5 ... x 2.5, minimising the
-        relMSE against the empirical converged image; the BRDF fit itself when the
-        search, at fewer spp, found nothing closer), with the bias at each. Biases are
+        fit: golden section on log alpha from the smaller of the two mappings / 2.5 to the
+        larger x 2.5, minimising the bias against the empirical converged image
+        ``target``; one of the mappings itself when the search, at fewer spp, found
+        nothing closer), with the bias at each. A bias is
         :func:`~mi_local.study.convergence.cross_relmse` of two renders with fixed seeds
-        (the renders' own noise cancels), the same seeds for all three; cached."""
+        (the renders' own noise cancels), the same seeds for all three, relative to
+        ``weight``, the pair's converged physical image: so the bias at the BRDF fit is
+        the pair's own relMSE bias, in the same direction, and the three are comparable.
+        Cached."""
         b = self.budget
         fit_spp, bias_spp = max(2, b.ladder_max // 32), max(8, b.ladder_max // 8)
         conv, skey = render_key(pair.reference, b, b.ref_spp, CONVERGED_SEED)
-        key = make_key({"three_mappings": 2, "reference": conv, "parameter": name,
+        key = make_key({"three_mappings": 3, "reference": conv, "parameter": name,
                         "empirical": self._converged_key(pair.empirical),
                         "spp": [fit_spp, bias_spp], "iters": IMAGE_FIT_ITERS})
         hit = self.cache.load(key)
@@ -505,20 +511,22 @@ class Runner:
             scene = self._scene(j)
             self._apply(j, scene)
             return convergence.cross_relmse(render_once(scene, spp, FIT_SEEDS[0]),
-                                            render_once(scene, spp, FIT_SEEDS[1]), target)
+                                            render_once(scene, spp, FIT_SEEDS[1]), target,
+                                            weight)
 
         a_brdf, a_walter = float(pair.reference.params[name]), float(brdf.walter_alpha(fitted.p))
-        lo, hi = math.log(a_brdf / 2.5), math.log(a_brdf * 2.5)
+        lo = math.log(min(a_brdf, a_walter) / 2.5)  # the bracket holds both mappings
+        hi = math.log(max(a_brdf, a_walter) * 2.5)
         x, seen = convergence.golden_section(lambda la: bias_at(math.exp(la), fit_spp), lo, hi,
                                              IMAGE_FIT_ITERS)
         found = {"alpha": math.exp(x), "bias": bias_at(math.exp(x), bias_spp)}
         brdf_fit = {"alpha": a_brdf, "bias": bias_at(a_brdf, bias_spp)}
-        if brdf_fit["bias"] < found["bias"]:  # the bracket's centre is a candidate too
-            found = dict(brdf_fit)
+        walter = {"alpha": a_walter, "bias": bias_at(a_walter, bias_spp)}
+        # the best image is the best alpha evaluated: the two mappings are candidates too
+        found = dict(min((found, brdf_fit, walter), key=lambda m: m["bias"]))
         out = {"parameter": name, "model": fitted.model, "distribution": fitted.distribution,
                "p": fitted.p, "bias_spp": bias_spp, "search_spp": fit_spp,
-               "walter": {"alpha": a_walter, "bias": bias_at(a_walter, bias_spp)},
-               "brdf_fit": brdf_fit,
+               "walter": walter, "brdf_fit": brdf_fit,
                "image_fit": {**found, "bracket": [math.exp(lo), math.exp(hi)],
                              "evaluations": len(seen)}}
         out["best"] = min(("walter", "brdf_fit", "image_fit"), key=lambda m: out[m]["bias"])

@@ -118,11 +118,16 @@ class BRDFPlots:
 
 @dataclass
 class MappingFit:
-    """Fit the exponent-to-roughness mapping (and write its table)."""
+    """Fit the exponent-to-roughness mapping (and write its table).
+
+    ``int_ior``: for a transmissive model (``glossydielectric``), the interior index
+    (a number or a name of Mitsuba's table); the fit is then to ``roughdielectric`` of
+    that index, over reflected and refracted directions (:mod:`mi_local.study.brdf`)."""
 
     models: Sequence[str] = ("phong", "blinnphong")
     distributions: Sequence[str] = ("beckmann", "ggx")
     ps: Sequence[float] = tuple(float(p) for p in np.geomspace(1, 1e4, 17))
+    int_ior: float | str | None = None
 
 
 @dataclass(frozen=True)
