@@ -695,12 +695,19 @@ def test_bad_integrator_input(props, name):
         mi.load_dict({"type": "whitted", **props})
 
 
-@pytest.mark.xfail(strict=True, raises=RuntimeError,
-                   reason="known bug (README): gouraud/flat whitted fails while a shape of another "
-                          "scene is alive ('attempted to gather from an empty array')")
-def test_gouraud_with_another_scene_alive():
-    other = mi.load_dict({"type": "scene", "shape": {"type": "rectangle"}})
-    scene = mi.load_file(str(SCENES / "shading_lowpoly.xml"), shading="gouraud", res="8")
-    img = mi.render(scene, spp=1)
-    dr.eval(img)
-    assert other is not None and np.isfinite(np.array(img)).all()
+@pytest.mark.parametrize("shading", ["gouraud", "flat"])
+def test_shading_modes_with_other_scenes_alive(shading):
+    """Other scenes' shapes (a rectangle, meshes with and without normals) change nothing:
+    the modes gather from this scene's mesh buffers, never through a call on mi.MeshPtr
+    (which was traced for every registered shape and failed with "attempted to gather
+    from an empty array")."""
+    scene = mi.load_file(str(SCENES / "shading_lowpoly.xml"), shading=shading, res="16")
+    alone = np.array(mi.render(scene, spp=2, seed=3))
+    others = [mi.load_dict({"type": "scene", "shape": {"type": "rectangle"}}),
+              mi.load_dict({"type": "scene", "a": {"type": "cube"},
+                            "b": {"type": "cube", "face_normals": True,
+                                  "flip_normals": True}})]
+    beside = np.array(mi.render(scene, spp=2, seed=3))
+    assert all(o is not None for o in others)
+    assert np.isfinite(alone).all() and alone.max() > 0
+    assert np.array_equal(alone, beside)

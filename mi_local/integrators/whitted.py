@@ -33,7 +33,8 @@ At every hit it computes the lecture's
   end paths inside glass early; survivors are divided by that probability.
 
 Scene preparation (the warning about non-mesh shapes, the face-averaged vertex
-normals of meshes without normals) runs once per ``render`` call, in
+normals of meshes without normals, the mesh buffers that flat and Gouraud
+shading gather from) runs once per ``render`` call, in
 ``render()``, before Mitsuba's own ``SamplingIntegrator.render`` calls
 ``sample()`` for each pass; ``render_forward`` / ``render_backward`` go through
 ``render()`` too. A scene changed with ``params.update()`` is prepared again on
@@ -183,13 +184,15 @@ def russian_roulette(beta: mi.Spectrum, eta: mi.Float, depth: mi.UInt32, rr_dept
     return beta, active & (logical_not(roulette) | (sample < q))
 
 
-def _masked(value, mask, default):
-    """``value()`` where ``mask``, else ``default``. Scalar variants do not call
-    ``value`` where ``mask`` is false: a mesh without texture coordinates or
-    normals crashes there on a masked ``vertex_texcoord`` / ``vertex_normal``."""
-    if _is_scalar():
-        return value() if mask else default
-    return dr.select(mask, value(), default)
+class MeshData(NamedTuple):
+    """One triangle mesh of the scene, as the vectorised shading modes read it."""
+
+    ptr: object  # mi.ShapePtr of the mesh, compared with si.shape
+    faces: object  # mi.UInt32, 3 per triangle
+    positions: object  # mi.Float, 3 per vertex
+    texcoords: object  # mi.Float, 2 per vertex, or None
+    normals: object  # mi.Float, 3 per vertex (the mesh's, or face-averaged), or None
+    flipped: bool
 
 
 class Prepared(NamedTuple):
@@ -197,8 +200,13 @@ class Prepared(NamedTuple):
 
     scene: object
     has_meshes: bool
-    normals: object  # face-averaged vertex normals (mi.Float, or numpy in scalar), or None
-    offsets: tuple  # ((mesh, first vertex in ``normals``), ...)
+    normals: object  # scalar: face-averaged vertex normals (numpy), or None
+    offsets: tuple  # scalar: ((mesh, first vertex in ``normals``), ...)
+    #: vectorised variants: every mesh's buffers. Gathered from directly, with no call
+    #: through ``mi.MeshPtr``: such a call is traced for every shape registered in the
+    #: variant, those of other scenes alive included, and failed there ("attempted to
+    #: gather from an empty array" with any other scene's shape alive)
+    meshes: tuple = ()
 
 
 class Whitted(IntegratorPlugin):
@@ -273,25 +281,39 @@ class Whitted(IntegratorPlugin):
                 f"whitted: shading={self.m_shading!r} applies to triangle meshes only; "
                 "the other shapes of the scene are lit per pixel"
             )
+        if self.m_shading == "phong":
+            return Prepared(scene, bool(meshes), None, ())
+        if not _is_scalar():
+            return Prepared(scene, bool(meshes), None, (),
+                            tuple(self._mesh_data(mesh) for mesh in meshes))
         if self.m_shading != "gouraud":
             return Prepared(scene, bool(meshes), None, ())
         chunks, offsets, first = [], [], 0
         for mesh in meshes:
             if mesh.has_vertex_normals():
                 continue
-            params = mi.traverse(mesh)
-            n = face_averaged_normals(
-                np.array(params["vertex_positions"]), np.array(params["faces"])
-            )
+            n = face_averaged_normals(np.array(mesh.vertex_positions_buffer()),
+                                      np.array(mesh.faces_buffer()))
             chunks.append(n)
             offsets.append((mesh, first))
             first += n.shape[0]
-        normals = None
-        if chunks:
-            normals = np.concatenate(chunks)
-            if not _is_scalar():
-                normals = mi.Float(normals.ravel())
+        normals = np.concatenate(chunks) if chunks else None
         return Prepared(scene, bool(meshes), normals, tuple(offsets))
+
+    def _mesh_data(self, mesh) -> MeshData:
+        """A mesh's buffers as they are (so AD through them keeps working), with
+        face-averaged normals for a Gouraud-shaded mesh that has none."""
+        positions, faces = mesh.vertex_positions_buffer(), mesh.faces_buffer()
+        texcoords = mesh.vertex_texcoords_buffer() if mesh.has_vertex_texcoords() else None
+        normals = None
+        if self.m_shading == "gouraud":
+            if mesh.has_vertex_normals():
+                normals = mesh.vertex_normals_buffer()
+            else:
+                normals = mi.Float(face_averaged_normals(np.array(positions),
+                                                         np.array(faces)).ravel())
+        return MeshData(mi.ShapePtr(mesh), faces, positions, texcoords, normals,
+                        bool(mesh.has_flipped_normals()))
 
     # ------------------------------------------------------- local lighting
 
@@ -327,14 +349,51 @@ class Whitted(IntegratorPlugin):
         return s
 
     def _averaged_normal(self, prepared: Prepared, si, vertex, active):
-        """The face-averaged normal of ``vertex`` of the hit mesh (one without normals)."""
-        offset = mi.UInt32(0)
+        """Scalar variants: the face-averaged normal of ``vertex`` of the hit mesh (one
+        without normals)."""
+        offset = 0
         for shape, first in prepared.offsets:
-            same = si.shape == (shape if _is_scalar() else mi.ShapePtr(shape))
-            offset = dr.select(same, first, offset)
-        if _is_scalar():
-            return mi.Vector3f(*prepared.normals[offset + vertex]) if active else mi.Vector3f(0)
-        return dr.gather(mi.Vector3f, prepared.normals, offset + vertex, active)
+            if si.shape == shape:
+                offset = first
+        return mi.Vector3f(*prepared.normals[offset + vertex]) if active else mi.Vector3f(0)
+
+    def _triangle(self, prepared: Prepared, si, active):
+        """The hit triangle: (is a mesh, vertex positions, texcoords, vertex normals or
+        None, normal sign), gathered from the buffer of the mesh ``si`` hit."""
+        scalar = _is_scalar()
+        uv_default = [mi.Point2f(0, 0), mi.Point2f(1, 0), mi.Point2f(0, 1)]
+        if scalar:  # si.shape is the Mesh itself: no vectorised call to go wrong
+            mesh = si.shape
+            face = mesh.face_indices(si.prim_index, True)
+            p = [mesh.vertex_position(face[j], True) for j in range(3)]
+            uv = ([mesh.vertex_texcoord(face[j], True) for j in range(3)]
+                  if mesh.has_vertex_texcoords() else uv_default)
+            normals = None
+            if self.m_shading == "gouraud":
+                normals = [mesh.vertex_normal(face[j], True) if mesh.has_vertex_normals()
+                           else self._averaged_normal(prepared, si, face[j], True)
+                           for j in range(3)]
+            return True, p, uv, normals, -1.0 if mesh.has_flipped_normals() else 1.0
+        is_mesh = mi.Bool(False)
+        p = [mi.Point3f(0.0) for _ in range(3)]
+        uv = list(uv_default)
+        normals = [mi.Normal3f(0.0) for _ in range(3)] if self.m_shading == "gouraud" else None
+        sign = mi.Float(1.0)
+        for mesh in prepared.meshes:  # a scene's meshes are few; each costs a compare
+            hit = active & (si.shape == mesh.ptr)
+            is_mesh |= hit
+            face = dr.gather(mi.Vector3u, mesh.faces, si.prim_index, hit)
+            for j in range(3):
+                p[j] = dr.select(hit, dr.gather(mi.Point3f, mesh.positions, face[j], hit), p[j])
+                if mesh.texcoords is not None:
+                    uv[j] = dr.select(hit, dr.gather(mi.Point2f, mesh.texcoords, face[j], hit),
+                                      uv[j])
+                if normals is not None:
+                    normals[j] = dr.select(
+                        hit, dr.gather(mi.Normal3f, mesh.normals, face[j], hit), normals[j])
+            if mesh.flipped:
+                sign = dr.select(hit, -1.0, sign)
+        return is_mesh, p, uv, normals, sign
 
     def _local(self, scene, sampler, ray, si, bsdf, active, prepared: Prepared):
         scalar = _is_scalar()
@@ -343,19 +402,8 @@ class Whitted(IntegratorPlugin):
         ):
             return self._light_at(scene, sampler, bsdf, si, active)
 
-        is_mesh = active & si.shape.is_mesh()
-        mesh = si.shape if scalar else mi.MeshPtr(si.shape)  # scalar: si.shape is the Mesh
-        face = mesh.face_indices(si.prim_index, is_mesh)
-        p = [mesh.vertex_position(face[j], is_mesh) for j in range(3)]
-        flip = mesh.has_flipped_normals()
-        sign = dr.select(flip, -1.0, 1.0)
+        is_mesh, p, uv, vertex_normals, sign = self._triangle(prepared, si, active)
         n_face = mi.Normal3f(sign * dr.normalize(dr.cross(p[1] - p[0], p[2] - p[0])))
-        has_uv = is_mesh & mesh.has_vertex_texcoords()
-        uv_vertex = [mi.Point2f(0, 0), mi.Point2f(1, 0), mi.Point2f(0, 1)]
-        uv = [
-            _masked(lambda j=j: mesh.vertex_texcoord(face[j], has_uv), has_uv, uv_vertex[j])
-            for j in range(3)
-        ]
 
         if self.m_shading == "flat":
             centroid = (p[0] + p[1] + p[2]) * (1.0 / 3.0)
@@ -365,14 +413,7 @@ class Whitted(IntegratorPlugin):
             return self._light_at(scene, sampler, bsdf, s, active)
 
         # gouraud: the lighting at the three vertices, interpolated
-        has_vn = is_mesh & mesh.has_vertex_normals()
-        normals = []
-        for j in range(3):
-            n = mi.Normal3f(0.0)
-            if prepared.normals is not None:
-                n = self._averaged_normal(prepared, si, face[j], is_mesh & logical_not(has_vn))
-            n = _masked(lambda j=j: mesh.vertex_normal(face[j], has_vn), has_vn, n)
-            normals.append(mi.Normal3f(sign * dr.normalize(n)))
+        normals = [mi.Normal3f(sign * dr.normalize(n)) for n in vertex_normals]
 
         e1, e2, v = p[1] - p[0], p[2] - p[0], si.p - p[0]
         d11, d12, d22 = dr.dot(e1, e1), dr.dot(e1, e2), dr.dot(e2, e2)
