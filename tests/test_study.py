@@ -86,6 +86,21 @@ def test_report_end_to_end(tiny_report):
                for r, line in zip(results["summary"], rows, strict=True))
 
 
+def test_relayout_rewrites_the_page_from_results_json(tiny_report, tmp_path, capsys):
+    import shutil
+
+    root, results = tiny_report
+    out = tmp_path / "copy"
+    shutil.copytree(root / "out", out)
+    before = {n: (out / n).read_text() for n in ("report.html", "findings.md", "results.json")}
+    for name in ("report.html", "findings.md"):
+        (out / name).unlink()
+    assert cli.main(["report", "--relayout", "--out", str(out)]) == 0
+    assert {n: (out / n).read_text() for n in before} == before  # this version: the same page
+    assert cli.main(["report", "--relayout", "--out", str(tmp_path / "nothing")]) == 2
+    assert "nothing/results.json" in capsys.readouterr().err
+
+
 def test_identical_models_tie_and_time_axes_are_monotone(tiny_report):
     """lambert and diffuse: a time ratio near 1 whose interval decides nothing, and "tie"
     at every equal time; every ladder's time axis grows with spp."""
@@ -443,6 +458,14 @@ def test_summary_time_to_target_rule():
     assert overlay["time_to_1pct"] == 0.2
     assert unreached["time_to_1pct"] is None
     assert "stops improving after 500 ms" in sweep["finding"]
+    # a strategy that ties with the reference at every equal time is not ranked by its time
+    tie = group(True, [0.2, 0.21, 0.5])
+    for i, pair in enumerate(tie["pairs"]):
+        pair["reference"] = "e0"
+        pair["convergence"]["equal_time"] = [{"winner": "tie" if i == 1 else "physical"}]
+    (row,) = summary_rows([{"name": "s", "groups": [tie]}])
+    assert row["finding"] == ("e0 reaches 1% relMSE first (200 ms); e1 1.05x its time (a tie "
+                              "with e0 at every equal time); e2 2.50x its time")
 
 
 def test_scene_editor_replaces_and_updates():

@@ -30,6 +30,8 @@ import mitsuba as mi
 import numpy as np
 
 from mi_local.local_frame import interaction, vector3f
+from mi_local.study import scenes
+from mi_local.study.spec import BRDFPlots
 
 
 def walter_alpha(p) -> np.ndarray:
@@ -264,3 +266,26 @@ def mapping_csv(mapping: dict) -> str:
         row += [f"{mapping['fits'][k]['residual'][i]:.4g}" for k in keys]
         lines.append(",".join(row))
     return "\n".join(lines) + "\n"
+
+
+def plots_section(plots: BRDFPlots, albedo_samples: int) -> tuple[dict, list[dict]]:
+    """A :class:`~mi_local.study.spec.BRDFPlots` measured: (its results.json section with
+    the directional albedos, the in-plane curves per panel that figures draw)."""
+    panels, albedo = [], []
+    thetas = np.linspace(0, 85, 18)
+    for label, emp_spec, ref_spec in plots.panels:
+        emp = mi.load_dict(scenes.plugin_dict(emp_spec))
+        ref = mi.load_dict(scenes.plugin_dict(ref_spec))
+        curves = {}
+        for ti in plots.incidences:
+            to, fe = inplane_slice(emp, ti)
+            _, fr = inplane_slice(ref, ti)
+            curves[ti] = (to, fe, fr)
+        panels.append({"title": label, "curves": curves})
+        ae, se = directional_albedo(emp, thetas, albedo_samples)
+        ar, sr = directional_albedo(ref, thetas, albedo_samples, seed=1)
+        albedo.append({"label": label, "theta": thetas.tolist(), "empirical": ae.tolist(),
+                       "empirical_se": se.tolist(), "reference": ar.tolist(),
+                       "reference_se": sr.tolist()})
+    return {"name": plots.name, "title": plots.title, "albedo": albedo,
+            "panels": [p[0] for p in plots.panels]}, panels

@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import json
 import sys
 import time
 from collections.abc import Sequence
@@ -110,11 +111,32 @@ def add_report_command(subparsers) -> None:
                               "results.json")
     _add_options(r, DEFAULT_OUT)
     r.add_argument("--only", nargs="+", metavar="NAME", help="run only these experiments")
+    r.add_argument("--relayout", action="store_true",
+                   help="render nothing: lay out the report in --out again from its "
+                   "results.json (the summary, findings.md and report.html of this version)")
     r.set_defaults(func=cmd_report)
 
 
 def cmd_report(args) -> int:
+    if args.relayout:
+        return relayout(Path(args.out))
     return run(discover(args.only), args)
+
+
+def relayout(out: Path) -> int:
+    """Write report.html, results.json and findings.md of ``out`` again from its
+    results.json: the same numbers and figures, this version's summary and page."""
+    from mi_local.study import report
+
+    source = out / "results.json"
+    try:
+        results = json.loads(source.read_text())
+        sections, header = results["experiments"], results["header"]
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise UsageError(f"--relayout: {source} is not a report's results.json ({err})") from None
+    path = report.write_report(out, sections, header)
+    print(f"{path} laid out again from {source}", file=sys.stderr)
+    return 0
 
 
 def _fmt(seconds: float) -> str:

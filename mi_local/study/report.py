@@ -105,10 +105,24 @@ def _finding(group: dict) -> str:
         never = [n for t, n in times if t is None]
         if not reach:
             return "no strategy reaches 1% relMSE: " + ", ".join(never)
+        # a strategy whose every equal-time row is a tie with the reference strategy is
+        # not declared slower or faster than it, whatever its time to 1% says
+        reference = pairs[0].get("reference", "the reference")
+        tied = {p["empirical"] for c, p in zip(conv, pairs, strict=True)
+                if p["empirical"] != reference and c.get("equal_time")
+                and all(r["winner"] == "tie" for r in c["equal_time"])}
+        extrapolated = {p["empirical"] for c, p in zip(conv, pairs, strict=True)
+                        if c.get("time_to_target_extrapolated")}
         best_t, best = reach[0]
-        parts = [f"{best} reaches 1% relMSE first ({_fmt_t(best_t)})"]
+        parts = [f"{best} reaches 1% relMSE first ({_fmt_t(best_t)}"
+                 + (", extrapolated" if best in extrapolated else "") + ")"]
         for t, n in reach[1:]:
-            parts.append(f"{n} {t / best_t:.3g}x slower")
+            ratio = t / best_t
+            parts.append(f"{n} {ratio:.2f}x its time" if ratio < 10 else
+                         f"{n} {ratio:.3g}x its time")
+            parts[-1] += ((" (extrapolated)" if n in extrapolated else "")
+                          + (f" (a tie with {reference} at every equal time)" if n in tied
+                             else ""))
         if never:
             parts.append("not converging at a usable rate within the budget: " + ", ".join(never))
         return "; ".join(parts)
@@ -130,7 +144,8 @@ def _finding(group: dict) -> str:
     if not ok:
         text += "; never reaches 1% relMSE (the bias floor alone is above it)"
     elif len(ok) < len(pairs):
-        text += f"; reaches 1% relMSE only at {group['sweep'] or ''} " + ", ".join(
+        text += "; reaches 1% relMSE only at " + (f"{group['sweep']} " if group["sweep"]
+                                                   else "") + ", ".join(
             f"{x:g}" if isinstance(x, float) else str(x) for x in ok)
     else:
         t = max(c["time_to_target"] or math.inf for c in conv)

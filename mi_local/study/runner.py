@@ -50,7 +50,7 @@ from mi_local import metrics
 from mi_local.render import pass_seed, render, render_once, timed_render, warm_up
 from mi_local.study import brdf, convergence, scenes
 from mi_local.study.cache import RenderCache, make_key
-from mi_local.study.spec import BRDFPlots, Budget, Experiment, FittedAlpha, Group, Pair, Setup
+from mi_local.study.spec import Budget, Experiment, FittedAlpha, Group, Pair, Setup
 from mi_local.versions import versions
 
 # ------------------------------------------------------------------- jobs
@@ -435,7 +435,7 @@ class Runner:
             measured.equal_time[group.name] = same_time
         for plots in exp.brdf:
             self._set_desc(f"{exp.name}: BRDF plots {plots.name}")
-            section, panels = self._brdf_section(plots)
+            section, panels = brdf.plots_section(plots, self.budget.albedo_samples)
             measured.section["brdf"].append(section)
             measured.slices[plots.name] = panels
             self.tick()
@@ -584,25 +584,3 @@ class Runner:
                                          "reference": ref_meta["seconds"]},
                    "mean_empirical": float(np.mean(emp)), "mean_reference": float(np.mean(ref))}
         return numbers, emp, ref, same_time
-
-    def _brdf_section(self, plots: BRDFPlots) -> tuple[dict, list[dict]]:
-        import mitsuba as mi
-
-        panels, albedo = [], []
-        thetas = np.linspace(0, 85, 18)
-        for label, emp_spec, ref_spec in plots.panels:
-            emp = mi.load_dict(scenes.plugin_dict(emp_spec))
-            ref = mi.load_dict(scenes.plugin_dict(ref_spec))
-            curves = {}
-            for ti in plots.incidences:
-                to, fe = brdf.inplane_slice(emp, ti)
-                _, fr = brdf.inplane_slice(ref, ti)
-                curves[ti] = (to, fe, fr)
-            panels.append({"title": label, "curves": curves})
-            ae, se = brdf.directional_albedo(emp, thetas, self.budget.albedo_samples)
-            ar, sr = brdf.directional_albedo(ref, thetas, self.budget.albedo_samples, seed=1)
-            albedo.append({"label": label, "theta": thetas.tolist(), "empirical": ae.tolist(),
-                           "empirical_se": se.tolist(), "reference": ar.tolist(),
-                           "reference_se": sr.tolist()})
-        return {"name": plots.name, "title": plots.title, "albedo": albedo,
-                "panels": [p[0] for p in plots.panels]}, panels
