@@ -185,13 +185,15 @@ def russian_roulette(beta: mi.Spectrum, eta: mi.Float, depth: mi.UInt32, rr_dept
 
 
 class MeshData(NamedTuple):
-    """One triangle mesh of the scene, as the vectorised shading modes read it."""
+    """One triangle mesh of the scene, as the flat and Gouraud modes read it."""
 
-    ptr: object  # mi.ShapePtr of the mesh, compared with si.shape
-    faces: object  # mi.UInt32, 3 per triangle
-    positions: object  # mi.Float, 3 per vertex
-    texcoords: object  # mi.Float, 2 per vertex, or None
-    normals: object  # mi.Float, 3 per vertex (the mesh's, or face-averaged), or None
+    ptr: object  # what si.shape is compared with: mi.ShapePtr of the mesh (scalar: the mesh)
+    faces: object  # 3 indices per triangle
+    positions: object  # 3 floats per vertex
+    texcoords: object  # 2 floats per vertex, or None
+    #: Gouraud: 3 floats per vertex (the mesh's, or face-averaged), numpy (n, 3) in scalar
+    #: variants; None otherwise
+    normals: object
     flipped: bool
 
 
@@ -200,12 +202,10 @@ class Prepared(NamedTuple):
 
     scene: object
     has_meshes: bool
-    normals: object  # scalar: face-averaged vertex normals (numpy), or None
-    offsets: tuple  # scalar: ((mesh, first vertex in ``normals``), ...)
-    #: vectorised variants: every mesh's buffers. Gathered from directly, with no call
-    #: through ``mi.MeshPtr``: such a call is traced for every shape registered in the
-    #: variant, those of other scenes alive included, and failed there ("attempted to
-    #: gather from an empty array" with any other scene's shape alive)
+    #: every mesh's buffers (flat and Gouraud only). Vectorised variants gather from
+    #: them directly, with no call through ``mi.MeshPtr``: such a call is traced for
+    #: every shape registered in the variant, those of other scenes alive included, and
+    #: failed there ("attempted to gather from an empty array")
     meshes: tuple = ()
 
 
@@ -282,23 +282,8 @@ class Whitted(IntegratorPlugin):
                 "the other shapes of the scene are lit per pixel"
             )
         if self.m_shading == "phong":
-            return Prepared(scene, bool(meshes), None, ())
-        if not _is_scalar():
-            return Prepared(scene, bool(meshes), None, (),
-                            tuple(self._mesh_data(mesh) for mesh in meshes))
-        if self.m_shading != "gouraud":
-            return Prepared(scene, bool(meshes), None, ())
-        chunks, offsets, first = [], [], 0
-        for mesh in meshes:
-            if mesh.has_vertex_normals():
-                continue
-            n = face_averaged_normals(np.array(mesh.vertex_positions_buffer()),
-                                      np.array(mesh.faces_buffer()))
-            chunks.append(n)
-            offsets.append((mesh, first))
-            first += n.shape[0]
-        normals = np.concatenate(chunks) if chunks else None
-        return Prepared(scene, bool(meshes), normals, tuple(offsets))
+            return Prepared(scene, bool(meshes))
+        return Prepared(scene, bool(meshes), tuple(self._mesh_data(mesh) for mesh in meshes))
 
     def _mesh_data(self, mesh) -> MeshData:
         """A mesh's buffers as they are (so AD through them keeps working), with
@@ -310,10 +295,11 @@ class Whitted(IntegratorPlugin):
             if mesh.has_vertex_normals():
                 normals = mesh.vertex_normals_buffer()
             else:
-                normals = mi.Float(face_averaged_normals(np.array(positions),
-                                                         np.array(faces)).ravel())
-        return MeshData(mi.ShapePtr(mesh), faces, positions, texcoords, normals,
-                        bool(mesh.has_flipped_normals()))
+                normals = face_averaged_normals(np.array(positions), np.array(faces))
+                if not _is_scalar():
+                    normals = mi.Float(normals.ravel())
+        return MeshData(mesh if _is_scalar() else mi.ShapePtr(mesh), faces, positions,
+                        texcoords, normals, bool(mesh.has_flipped_normals()))
 
     # ------------------------------------------------------- local lighting
 
@@ -348,15 +334,6 @@ class Whitted(IntegratorPlugin):
         s.wi = dr.select(use, s.to_local(wi_world), si.wi)
         return s
 
-    def _averaged_normal(self, prepared: Prepared, si, vertex, active):
-        """Scalar variants: the face-averaged normal of ``vertex`` of the hit mesh (one
-        without normals)."""
-        offset = 0
-        for shape, first in prepared.offsets:
-            if si.shape == shape:
-                offset = first
-        return mi.Vector3f(*prepared.normals[offset + vertex]) if active else mi.Vector3f(0)
-
     def _triangle(self, prepared: Prepared, si, active):
         """The hit triangle: (is a mesh, vertex positions, texcoords, vertex normals or
         None, normal sign), gathered from the buffer of the mesh ``si`` hit."""
@@ -370,9 +347,9 @@ class Whitted(IntegratorPlugin):
                   if mesh.has_vertex_texcoords() else uv_default)
             normals = None
             if self.m_shading == "gouraud":
+                data = next(m for m in prepared.meshes if m.ptr == mesh)
                 normals = [mesh.vertex_normal(face[j], True) if mesh.has_vertex_normals()
-                           else self._averaged_normal(prepared, si, face[j], True)
-                           for j in range(3)]
+                           else mi.Vector3f(*data.normals[face[j]]) for j in range(3)]
             return True, p, uv, normals, -1.0 if mesh.has_flipped_normals() else 1.0
         is_mesh = mi.Bool(False)
         p = [mi.Point3f(0.0) for _ in range(3)]
