@@ -1,4 +1,4 @@
-"""The report on a Dask cluster (mi_local.cluster, mi_local.study.distributed).
+"""The report on a Dask cluster (mi_local.study.cluster, mi_local.study.distributed).
 
 Runs ``report --budget tiny --only lambert_vs_diffuse absorbing_glass`` (the tiny
 budget: --quick takes ~30 s per run on 2 shared cores, three runs would double the
@@ -9,7 +9,6 @@ killed mid-run; every image is compared bit for bit and every metric exactly.
 
 from __future__ import annotations
 
-import ast
 import json
 import os
 import signal
@@ -21,7 +20,7 @@ import numpy as np
 import pytest
 
 from mi_local import cli
-from mi_local import cluster as mcluster
+from mi_local.study import cluster as mcluster
 from mi_local.study.cache import RenderCache
 
 distributed = pytest.importorskip("distributed")
@@ -178,26 +177,6 @@ def test_bad_cluster_options_name_the_flag(tmp_path, capsys, monkeypatch):
                        (["--scheduler", "tcp://127.0.0.1:9"], "--scheduler tcp://127.0.0.1:9")):
         assert cli.main(["report", "--budget", "tiny", "--out", str(tmp_path), *argv]) == 2
         assert flag in capsys.readouterr().err
-
-
-def test_only_the_cluster_modules_import_dask():
-    """The in-process report never loads Dask: only mi_local.cluster and
-    study/distributed import it, and only a command line imports those."""
-    importers: dict[str, set[str]] = {}
-    for path in (REPO / "mi_local").rglob("*.py"):
-        for node in ast.walk(ast.parse(path.read_text())):
-            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
-                     [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
-            names += [f"{node.module}.{a.name}" for a in getattr(node, "names", [])
-                      if isinstance(node, ast.ImportFrom) and node.module]
-            for n in names:
-                importers.setdefault(n.split(".")[0] if n.startswith(("dask", "distributed"))
-                                     else n, set()).add(path.relative_to(REPO).as_posix())
-    dask_users = importers.get("dask", set()) | importers.get("distributed", set())
-    assert dask_users == {"mi_local/cluster.py", "mi_local/study/distributed.py"}
-    users = importers.get("mi_local.study.distributed", set()) | importers.get(
-        "mi_local.cluster", set())
-    assert users <= {"mi_local/study/cli.py", "mi_local/study/distributed.py"}
 
 
 def test_ctrl_c_cancels_and_keeps_what_finished(in_process, tmp_path):

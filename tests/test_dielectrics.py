@@ -13,7 +13,7 @@ import pytest
 from helpers import chi2_test, make_si, to_np, vec
 
 import mi_local
-from mi_local.experiments._bench_dielectric_cases import bench_cases, glass_scene
+from mi_local.benchmarks._bench_dielectric_cases import bench_cases, glass_scene
 from mi_local.params import ParameterError
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"

@@ -14,7 +14,7 @@ from mitsuba.chi2 import ChiSquareTest, SphericalDomain
 
 import mi_local
 from mi_local import ior
-from mi_local.experiments._bench_dielectric_cases import glass_scene
+from mi_local.benchmarks._bench_dielectric_cases import glass_scene
 from mi_local.params import MiLocalWarning, ParameterError
 
 RAD, IMP = mi.TransportMode.Radiance, mi.TransportMode.Importance

@@ -655,7 +655,7 @@ def test_spectral_limits_are_mitsubas():
 
 
 def test_benchmark_times_an_optimisation_step():
-    from mi_local.experiments import bench_plugins
+    from mi_local.benchmarks import bench_plugins
     from mi_local.study import bench
 
     steps = bench_plugins.steps()

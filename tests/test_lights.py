@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import mi_local
-from mi_local.emitters._attenuation import attenuation, cone_cosines, spot_factor
+from mi_local.attenuation import attenuation, cone_cosines, spot_factor
 
 T = mi.ScalarTransform4f
 SPOT_FRAME = T().look_at([0, 4, 0.5], [0, 0, 0], [0, 0, 1])

@@ -498,7 +498,7 @@ def test_scene_editor_replaces_and_updates():
 def test_benchmark_covers_every_plugin_and_refuses_a_missing_one():
     """The benchmark's pairs are runner Setups; no plugin family is dropped silently."""
     import mi_local
-    from mi_local.experiments import bench_plugins
+    from mi_local.benchmarks import bench_plugins
     from mi_local.study import bench
     from mi_local.study.spec import Pair, Setup
 

@@ -4,7 +4,7 @@ Not a plugin itself (the leading underscore keeps the registry from scanning it)
 
 Both lights are delta-position emitters with a non-spatially-varying
 ``intensity`` and the Direct3D ``attenuation`` / ``range`` (the formulas are in
-:mod:`mi_local.emitters._attenuation`). The base reads and traverses those
+:mod:`mi_local.attenuation`). The base reads and traverses those
 parameters, builds the direction and position samples, and answers the methods
 that every delta-position light answers alike. A light supplies its model:
 
@@ -28,7 +28,7 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-from mi_local.emitters._attenuation import attenuation
+from mi_local.attenuation import attenuation
 from mi_local.params import (
     ParameterError,
     check_float,

@@ -61,7 +61,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from mi_local.emitters._attenuation import finite_value, to_light
+from mi_local.attenuation import finite_value, to_light
 from mi_local.emitters._d3dlight import D3DLight, point_components
 from mi_local.params import ParameterError, check_float
 

@@ -83,7 +83,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from mi_local.emitters._attenuation import cone_cosines, finite_value, spot_factor, to_light
+from mi_local.attenuation import cone_cosines, finite_value, spot_factor, to_light
 from mi_local.emitters._d3dlight import D3DLight, point_components
 from mi_local.params import ParameterError, check_float, get_float, opaque, scalar
 

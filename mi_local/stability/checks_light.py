@@ -7,7 +7,7 @@ import math
 import mitsuba as mi
 import numpy as np
 
-from mi_local.emitters._attenuation import cone_cosines
+from mi_local.attenuation import cone_cosines
 from mi_local.local_frame import interaction, to_numpy, vector3f
 from mi_local.stability import reference
 from mi_local.stability.cases import INF, Case

@@ -11,11 +11,20 @@ both alike; the table gives the fastest warm render of each and their ratio.
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from mi_local._cliutil import Parser, add_debug_flag, run
+from mi_local.io import write_json
 from mi_local.render import render_once, warm_up
 from mi_local.study.scenes import load_setup
 from mi_local.study.spec import Pair
@@ -156,8 +165,6 @@ def bench_main(pairs: Callable[[int], list[Pair]], doc: str | None,
 
 
 def _bench(pairs: Callable[[int], list[Pair]], args, steps=None) -> int:
-    import sys
-
     import drjit as dr
     import mitsuba as mi
 
@@ -179,3 +186,93 @@ def _bench(pairs: Callable[[int], list[Pair]], args, steps=None) -> int:
     if step_rows:
         print(format_step_table(step_rows, args.markdown))
     return 0 if all(r["meets_goal"] in (None, True) for r in rows + step_rows) else 1
+
+
+# ------------------------------------------------ the cluster benchmark
+
+
+def report_run(config: str, budget: str, only: list[str], root: Path) -> dict:
+    """One ``mi-local report`` on an empty cache and an empty HOME; its wall time and counts."""
+    out, cache, home = root / config / "rep", root / config / "cache", root / config / "home"
+    shutil.rmtree(root / config, ignore_errors=True)
+    home.mkdir(parents=True)
+    cmd = [sys.executable, "-m", "mi_local.cli", "report", "--budget", budget, "-q",
+           "--out", str(out), "--cache", str(cache)]
+    if only:
+        cmd += ["--only", *only]
+    if config != "in-process":
+        n, t = config.split("x")
+        cmd += ["--workers", n, "--threads-per-worker", t]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, env={**os.environ, "HOME": str(home)})
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    header = json.loads((out / "results.json").read_text())["header"]
+    return {"config": config, "wall_seconds": wall, "cpu_seconds": cpu,
+            "rendered": header["cache"]["rendered"], "report_seconds": header["wall_seconds"],
+            "date": header["date"], "out": str(out)}
+
+
+def cluster_bench_main(doc: str | None, argv: Sequence[str] | None = None) -> int:
+    """The cluster benchmark's command line (``benchmarks/bench_cluster.py``)."""
+    parser = Parser(prog="bench_cluster.py", description=(doc or "").split("\n\n")[0])
+    parser.add_argument("--budget", default="quick", choices=("tiny", "quick", "full"))
+    parser.add_argument("--only", nargs="+", default=[])
+    parser.add_argument("--configs", nargs="+", default=["in-process", "2x1", "1x2"])
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--units", type=int, default=300)
+    parser.add_argument("--json", default=None,
+                        help="also write the numbers here (after every run, atomically)")
+    parser.add_argument("--keep", default=None, metavar="DIR",
+                        help="keep each run's report in DIR/CONFIG-REPEAT (default: delete)")
+    add_debug_flag(parser)
+    parser.set_defaults(func=_bench_cluster)
+    return run(parser, argv)
+
+
+def _bench_cluster(args) -> int:
+    from mi_local.study import cluster
+
+    root = Path(tempfile.mkdtemp(prefix="mi_local_bench_cluster_"))
+    runs: list[dict] = []
+    try:
+        for rep in range(args.repeats):
+            for config in args.configs:
+                runs.append(report_run(config, args.budget, args.only, root))
+                if args.keep:
+                    kept = Path(args.keep) / f"{config}-{rep}"
+                    shutil.rmtree(kept, ignore_errors=True)
+                    shutil.copytree(runs[-1]["out"], kept)
+                    runs[-1]["out"] = str(kept)
+                print(f"{config}: {runs[-1]['wall_seconds']:.1f} s, load "
+                      f"{os.getloadavg()[0]:.1f}", file=sys.stderr, flush=True)
+                if args.json:
+                    write_json(Path(args.json), {"runs": runs, "budget": args.budget,
+                                                 "only": args.only, "complete": False})
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+    rows = [min((r for r in runs if r["config"] == c), key=lambda r: r["wall_seconds"])
+            for c in args.configs]
+    over = cluster.unit_overhead(args.units)
+    base = next((r["wall_seconds"] for r in rows if r["config"] == "in-process"), None)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"| {args.budget} report{' --only ' + ' '.join(args.only) if args.only else ''} "
+          f"| wall (s) | CPU (s) | renders | vs in-process |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        name = r["config"] if r["config"] == "in-process" else \
+            "--workers {} --threads-per-worker {}".format(*r["config"].split("x"))
+        speed = f"{base / r['wall_seconds']:.2f}x" if base else "-"
+        print(f"| {name} | {r['wall_seconds']:.1f} | {r['cpu_seconds']:.1f} | {r['rendered']} "
+              f"| {speed} |")
+    print(f"\nper render unit (1 worker x 1 thread, {args.units} units): latency "
+          f"{over['latency'] * 1e3:.1f} ms, streamed {over['stream'] * 1e3:.2f} ms, the same work "
+          f"in-process {over['in_process'] * 1e3:.3f} ms; {os.cpu_count()} cores, "
+          f"load average {load:.1f} at the end")
+    if args.json:
+        write_json(Path(args.json), {"runs": runs, "rows": rows, "overhead": over, "load": load,
+                                     "budget": args.budget, "only": args.only,
+                                     "complete": True})
+    return 0

@@ -5,7 +5,7 @@
                     [--workers N [--threads-per-worker T] | --scheduler ADDRESS]
 
 Experiments are the modules of the ``experiments/`` folder (installed as
-``mi_local.experiments``); names starting with ``_`` or ``bench`` are skipped.
+``mi_local.experiments``); names starting with ``_`` (helpers) are skipped.
 Each module defines ``spec(budget) -> Experiment`` and may set ``ORDER`` (its
 place in the report); its docstring after the first line is the section's
 description unless the spec gives one. ``python experiments/NAME.py
@@ -42,9 +42,9 @@ INTERRUPTED = "interrupted (finished renders are cached; rerun to resume)"
 
 
 def experiment_names() -> list[str]:
-    """The experiments in ``experiments/`` (not ``_*`` helpers, not ``bench*``)."""
+    """The experiments in ``experiments/`` (not ``_*`` helpers)."""
     return sorted(p.stem for p in resources.folder("experiments").glob("*.py")
-                  if not p.stem.startswith(("_", "bench")))
+                  if not p.stem.startswith("_"))
 
 
 def import_experiment(name: str) -> ModuleType:

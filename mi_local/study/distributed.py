@@ -14,7 +14,7 @@ A worker task is the runner's own ``render`` / ``render_ladders`` on a worker-lo
 Runner without a cache (scenes stay loaded between tasks, as in-process), so a
 distributed run computes the same pixels with the same code: with fixed seeds
 its images are bit-identical and its metrics equal; only timings differ. Each
-task first runs :func:`mi_local.cluster.prepare` and checks that the worker has
+task first runs :func:`mi_local.study.cluster.prepare` and checks that the worker has
 the client's library versions (they are part of every cache key).
 
 Results come back to the client, which writes each cache entry once, atomically,
@@ -25,7 +25,7 @@ from their tasks); nothing a worker does touches the cache. Ctrl-C cancels the
 pending futures; what finished is cached. The host and worker that timed each
 pair are recorded in its ladders' cache entries and in the pair's ``timed_by``.
 
-Only this module and :mod:`mi_local.cluster` import Dask; the in-process
+Only this module and :mod:`mi_local.study.cluster` import Dask; the in-process
 default never does.
 """
 
@@ -40,8 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mi_local import cluster
 from mi_local._cliutil import UsageError
+from mi_local.study import cluster
 from mi_local.study.cache import RenderCache, make_key
 from mi_local.study.runner import Job, Runner
 from mi_local.study.spec import Budget
@@ -156,7 +156,7 @@ def connect(workers: int | None = None, threads_per_worker: int | None = None,
             scheduler: str | None = None, variant: str | None = None) -> Connection:
     """A client of the scheduler at ``scheduler``, or of a new LocalCluster of ``workers``
     processes with ``threads_per_worker`` threads each (default: cores // workers). Every
-    worker, present or joining later, gets :class:`mi_local.cluster.WorkerSetup`."""
+    worker, present or joining later, gets :class:`mi_local.study.cluster.WorkerSetup`."""
     import mitsuba as mi
     from distributed import Client, LocalCluster
 
@@ -173,12 +173,12 @@ def connect(workers: int | None = None, threads_per_worker: int | None = None,
             client.close()
             raise UsageError(f"--scheduler {scheduler}: no worker joined within "
                              f"{CONNECT_SECONDS} s (start one with: dask worker {scheduler} "
-                             "--preload mi_local.cluster)") from exc
+                             "--preload mi_local.study.cluster)") from exc
     else:
         threads = threads_per_worker or default_threads(workers)
         local = LocalCluster(n_workers=workers, threads_per_worker=threads, processes=True,
                              dashboard_address=":0", silence_logs=logging.ERROR,
-                             preload=["mi_local.cluster"],
+                             preload=["mi_local.study.cluster"],
                              env={cluster.ENV_VARIANT: variant,
                                   cluster.ENV_OWN_GROUP: "1"})
         client = Client(local)

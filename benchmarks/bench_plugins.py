@@ -1,6 +1,6 @@
 """Plugin benchmark: each mi_local plugin beside its nearest Mitsuba built-in.
 
-    python experiments/bench_plugins.py [--spp 64] [--res 256] [--repeats 5] [--markdown]
+    python benchmarks/bench_plugins.py [--spp 64] [--res 256] [--repeats 5] [--markdown]
 
 Both members of a pair render the same scene at the same spp in this one run,
 interleaved (A B A B ...) so that machine load affects both alike; the table
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 
-from mi_local.experiments import _bench_dielectric_cases, _bench_lights_cases
+from mi_local.benchmarks import _bench_dielectric_cases, _bench_lights_cases
 from mi_local.study.bench import bench_main
 from mi_local.study.spec import Pair, Setup
 

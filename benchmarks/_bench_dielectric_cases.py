@@ -2,7 +2,7 @@
 beside the physical reference ``volpath`` + ``dielectric`` + a ``homogeneous``
 interior medium (albedo 0, sigma_t = sigma_a * scale).
 
-``bench_cases(res)`` gives the pairs for experiments/bench_plugins.py; the
+``bench_cases(res)`` gives the pairs for benchmarks/bench_plugins.py; the
 tests (tests/test_dielectrics.py) render the same scenes to compare the two.
 """
 

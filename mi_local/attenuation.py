@@ -3,7 +3,8 @@ and the Direct3D 9 spot factor, each written once, here. The light base that
 ``d3dpoint`` and ``d3dspot`` share (parameters, delta-light methods) is
 :mod:`mi_local.emitters._d3dlight`.
 
-Not a plugin itself (the leading underscore keeps the registry from scanning it).
+Core shared math (like :mod:`mi_local.lobes`): the emitters use it, and so does the
+stability table, which checks the plugins against these formulas.
 
 * **Attenuation** (lecture sheet): ``Atten = 1 / (k0 + k1 d + k2 d^2)`` with ``d``
   the distance from the light to the point, and ``Atten = 0`` beyond ``range``

@@ -1,4 +1,4 @@
-"""Dask workers that can render mi_local scenes: ``dask worker ADDRESS --preload mi_local.cluster``.
+"""Dask workers that can render mi_local scenes: ``dask worker ADDRESS --preload mi_local.study.cluster``.
 
 A Dask worker is a bare Python process: the plugins of this package are not
 registered there, so the first scene that names ``lambert`` would fail with
@@ -12,7 +12,7 @@ worker therefore needs, before it renders:
 :func:`prepare` does all three and is idempotent. Three ways reach it, so that
 no task depends on the order in which a worker imported anything:
 
-* ``--preload mi_local.cluster``: :func:`dask_setup` runs when the worker starts
+* ``--preload mi_local.study.cluster``: :func:`dask_setup` runs when the worker starts
   (variant ``$MI_LOCAL_VARIANT``, else the default);
 * :class:`WorkerSetup`, a ``WorkerPlugin`` that the client registers on every
   worker, those that join later included (the client's variant);
@@ -29,6 +29,7 @@ from __future__ import annotations
 import os
 import socket
 import threading
+import time
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
@@ -98,7 +99,49 @@ class WorkerSetup(WorkerPlugin):
 
 
 def dask_setup(worker) -> None:
-    """``--preload mi_local.cluster``: set the worker up as it starts."""
+    """``--preload mi_local.study.cluster``: set the worker up as it starts."""
     if os.environ.get(ENV_OWN_GROUP) and hasattr(os, "setpgrp"):
         os.setpgrp()
     prepare(os.environ.get(ENV_VARIANT) or None, worker_threads(worker))
+
+
+def null_unit(variant: str, i: int):
+    """A render unit's framing without the render: set the worker up, send an image back."""
+    import numpy as np
+
+    with RENDER_LOCK:
+        prepare(variant, 1)
+        return np.zeros((64, 64, 3), np.float32), {"unit": i}
+
+
+def unit_overhead(units: int, variant: str = "llvm_ad_rgb") -> dict:
+    """Seconds Dask adds per render unit on one worker of one thread: one at a time
+    (``latency``: submit, run, result), as a stream of ``units`` tasks (``stream``, as the
+    report submits them), and the same work in this process (``in_process``)."""
+    from distributed import Client, LocalCluster, as_completed
+
+    local = LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                         dashboard_address=":0", silence_logs=40,
+                         preload=["mi_local.study.cluster"], env={ENV_VARIANT: variant})
+    client = Client(local)
+    try:
+        client.register_plugin(WorkerSetup(variant))
+        client.gather(client.map(null_unit, [variant] * 20, range(20), pure=False))  # warm
+        t0 = time.perf_counter()
+        for i in range(50):
+            client.submit(null_unit, variant, i, pure=False).result()
+        latency = (time.perf_counter() - t0) / 50
+        t0 = time.perf_counter()
+        futures = client.map(null_unit, [variant] * units, range(units), pure=False)
+        for fut in as_completed(futures):
+            fut.result()
+        throughput = (time.perf_counter() - t0) / units
+        null_unit(variant, -1)  # this process set up once, as a worker is
+        t0 = time.perf_counter()
+        for i in range(units):
+            null_unit(variant, i)
+        local_seconds = (time.perf_counter() - t0) / units
+    finally:
+        client.close()
+        local.close()
+    return {"latency": latency, "stream": throughput, "in_process": local_seconds}

@@ -3,7 +3,7 @@ plugin benchmark: ``d3dpoint`` vs ``point`` and ``d3dspot`` vs ``spot`` (same
 scene, same integrator, the same image for d3dpoint), ``whitted`` vs ``direct``
 (the same image for a single point light on diffuse surfaces).
 
-``bench_cases(res)`` gives the pairs for experiments/bench_plugins.py.
+``bench_cases(res)`` gives the pairs for benchmarks/bench_plugins.py.
 """
 
 from __future__ import annotations
