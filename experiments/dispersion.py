@@ -1,14 +1,16 @@
 """Dispersion: a prism's spectrum in llvm_ad_spectral.
 
-A 60-degree prism of Schott SF11 (``absorbingdielectric`` with ``int_glass``
-"sf11", a Sellmeier index) stands in a narrow ``spot`` beam of white light at
+A 60-degree prism of Schott N-SF11 (``absorbingdielectric`` with ``int_glass``
+"n-sf11", a Sellmeier index relative to air) stands in a narrow ``spot`` beam of white light at
 the angle of minimum deviation of 550 nm and throws its spectrum on a diffuse
 screen, rendered by light tracing (``ptracer``: the spectrum is a caustic of a
 point light) in ``llvm_ad_spectral``. Each refraction draws a hero wavelength
 that carries the path alone (Wilkie et al. 2014). The first table compares the
 deviation of three 5 nm bands, measured as the centroid of a narrow-band render
 on the screen, with the analytic deviation theta_1 + theta_4 - A of the beam's
-centre ray for the glass's index, to within one pixel's angle. The second
+centre ray for the glass's index relative to the air around the prism (Schott's
+data sheet value itself: the data are relative to air), to within one pixel's
+angle. The second
 measures what the hero collapse costs: the relative variance of the light on
 the screen times the render time, against the same prism at a constant index
 (a path refracted twice survives the second refraction with probability 1/4,
@@ -34,7 +36,9 @@ def spec(budget: Budget) -> Experiment:
         tables=[
             Table("deviation", "Deviation of three bands: measured on the image vs analytic",
                   prism.deviation_table,
-                  note="n relative to Mitsuba's air (1.000277); one pixel's angle is the "
+                  note="n relative to air, as Schott's data sheet gives it (the renderer "
+                       "refracts with n * 1.000277, the absolute index, over the default "
+                       "ext_ior, Mitsuba's air 1.000277); one pixel's angle is the "
                        "screen pixel pitch seen from the band's exit point; each image is "
                        "normalized to its own 99.9th percentile."),
             Table("hero_cost", "The cost of the hero-wavelength collapse at equal time",

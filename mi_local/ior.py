@@ -1,6 +1,6 @@
 """Dispersive refractive indices: Sellmeier and Cauchy formulas and a table of glasses.
 
-An :class:`Index` is n(lambda), a formula of the vacuum wavelength; it is
+An :class:`Index` is n(lambda), a formula of the wavelength; it is
 evaluated in drjit (``index``: float32, variant-free, on any array of
 wavelengths in nm, such as ``si.wavelengths``) and in float64 (``index64``,
 the reference of tests and reports).
@@ -19,6 +19,30 @@ reaches Fresnel. Plugins warn when a formula needs the clamp in the visible rang
 
 Abbe number V_d = (n_d - 1) / (n_F - n_C) at the Fraunhofer d (587.5618 nm,
 helium), F (486.1327 nm, hydrogen) and C (656.2725 nm, hydrogen) lines.
+
+The reference medium. A formula gives n in its source's convention, which each
+:class:`Index` records in ``relative_to``: "air" (Schott's catalogue glasses,
+measured relative to air at 20 C and 1013.25 hPa; Malitson's fused silica) or
+"vacuum" (an absolute index: Daimon & Masumura's water; also every user
+formula, ``int_sellmeier`` and ``int_cauchy``). ``index`` and
+``index64`` are the formula itself, the number a data sheet prints. The
+dielectrics refract with the absolute index, n_abs = n_rel_air * :data:`N_AIR`
+for air-relative data (n_abs = n for absolute data), divided by the exterior's
+absolute index: eta = n_abs / ext_ior. :data:`N_AIR` is a constant, Mitsuba's
+"air" (1.000277, the default ``ext_ior``), so with the default exterior an
+air-relative glass refracts with eta = n_rel_air, its data sheet's value, at
+every wavelength exactly; with ``ext_ior = 1`` (vacuum) with n_rel_air * 1.000277.
+Real air at Schott's 20 C, 1013.25 hPa is not constant: Edlen's formula (1966)
+gives 1.000280 at 360 nm, 1.000272 at the d line and 1.000270 at 830 nm (and
+1.000277 at the d line at 15 C, Edlen's standard air: Mitsuba's value), so the
+constant puts the absolute index of an air-relative glass off by at most 6.9e-6
+relative over 360-830 nm. A wavelength-dependent air would make eta differ
+from the data sheet's n_rel_air under the default exterior, whose ``air`` is
+Mitsuba's constant; the constant keeps the two consistent. Wavelengths are used
+as given (Mitsuba's ``si.wavelengths`` as the formula's lambda): the
+air/vacuum wavelength difference (lambda (n_air - 1), 0.16 nm at the d line) is
+not applied; it would move n by at most 1.9e-5 (N-BK7) and 1.2e-4 (SF11, at
+360 nm) over 360-830 nm. tests/test_dispersion.py computes these numbers.
 """
 
 from __future__ import annotations
@@ -37,6 +61,11 @@ VISIBLE = (360.0, 830.0)
 POLE_GUARD = 1e-6
 #: clamp of n^2 (n in [0.01, 100]) where a formula leaves the transparent range
 N2_MIN, N2_MAX = 1e-4, 1e4
+#: the absolute index of the air that air-relative data refer to: Mitsuba's "air"
+#: (include/mitsuba/render/ior.h), a constant (see the module docstring)
+N_AIR = 1.000277
+#: the reference media a formula's n may be given against
+REFERENCES = ("air", "vacuum")
 
 
 @dataclass(frozen=True)
@@ -44,13 +73,26 @@ class Index:
     """A refractive index as a function of wavelength.
 
     ``kind`` is "sellmeier" (``b``, ``c``: the B_i and C_i in um^2) or "cauchy"
-    (``b`` = (A, B), B in um^2); ``source`` cites where the coefficients are from.
+    (``b`` = (A, B), B in um^2); ``source`` cites where the coefficients are from;
+    ``relative_to`` is the medium the formula's n is relative to ("air" or
+    "vacuum", see the module docstring).
     """
 
     kind: str
     b: tuple[float, ...]
     c: tuple[float, ...] = ()
     source: str = ""
+    relative_to: str = "vacuum"
+
+    def __post_init__(self):
+        if self.relative_to not in REFERENCES:
+            raise ValueError(f"relative_to must be one of {REFERENCES} (got {self.relative_to!r})")
+
+    @property
+    def to_absolute(self) -> float:
+        """The factor from the formula's n to the absolute index: :data:`N_AIR` for
+        air-relative data, 1 for absolute data."""
+        return N_AIR if self.relative_to == "air" else 1.0
 
     # ---------------------------------------------------------------- float64
 
@@ -75,6 +117,17 @@ class Index:
         """The index at the d line, the one number an RGB variant uses (clamped like the
         float32 evaluation where the formula has no real index there)."""
         return float(self.index64(LINE_D, clamp=True))
+
+    def absolute64(self, wavelength_nm, clamp: bool = False) -> np.ndarray | float:
+        """The absolute index (relative to vacuum) at ``wavelength_nm`` in float64:
+        :meth:`index64` times :attr:`to_absolute`."""
+        out = self.to_absolute * np.asarray(self.index64(wavelength_nm, clamp))
+        return float(out) if np.ndim(out) == 0 else out
+
+    @property
+    def absolute_n_d(self) -> float:
+        """The absolute index at the d line: what an RGB variant divides by ``ext_ior``."""
+        return self.n_d * self.to_absolute
 
     @property
     def abbe(self) -> float:
@@ -127,38 +180,59 @@ class Index:
         return dr.sqrt(dr.clip(n2, N2_MIN, N2_MAX))
 
 
-def sellmeier(b: tuple[float, ...], c: tuple[float, ...], source: str = "") -> Index:
-    return Index("sellmeier", tuple(float(x) for x in b), tuple(float(x) for x in c), source)
+def sellmeier(b: tuple[float, ...], c: tuple[float, ...], source: str = "",
+              relative_to: str = "vacuum") -> Index:
+    return Index("sellmeier", tuple(float(x) for x in b), tuple(float(x) for x in c), source,
+                 relative_to)
 
 
-def cauchy(a: float, b: float, source: str = "") -> Index:
-    return Index("cauchy", (float(a), float(b)), (), source)
+def cauchy(a: float, b: float, source: str = "", relative_to: str = "vacuum") -> Index:
+    return Index("cauchy", (float(a), float(b)), (), source, relative_to)
 
 
-#: the named glasses of ``int_glass``; each entry cites its coefficients
-GLASSES: dict[str, Index] = {
-    "bk7": sellmeier(
+_SCHOTT = ("Schott optical glass catalogue (data sheet, Sellmeier coefficients); n relative "
+           "to air at 20 C, 1013.25 hPa")
+
+#: the glasses of the table, each with its source and its reference medium
+CATALOGUE: dict[str, Index] = {
+    "n-bk7": sellmeier(
         (1.03961212, 0.231792344, 1.01046945), (0.00600069867, 0.0200179144, 103.560653),
-        "Schott N-BK7 data sheet (Schott optical glass catalogue); n_d = 1.5168, V_d = 64.17"),
-    "sf11": sellmeier(
+        f"Schott N-BK7: {_SCHOTT}; n_d = 1.51680, V_d = 64.17", "air"),
+    "n-sf11": sellmeier(
         (1.73759695, 0.313747346, 1.89878101), (0.013188707, 0.0623068142, 155.23629),
-        "Schott SF11 data sheet (Schott optical glass catalogue); n_d = 1.78472, V_d = 25.68"),
+        f"Schott N-SF11 (lead-free): {_SCHOTT}; n_d = 1.78472, V_d = 25.68", "air"),
+    "sf11-classic": sellmeier(
+        (1.73848403, 0.311168974, 1.17490871), (0.0136068604, 0.0615960463, 121.922711),
+        f"Schott SF11 (the classic lead glass N-SF11 replaced): {_SCHOTT}, as tabulated by "
+        "refractiveindex.info; n_d = 1.78472, V_d = 25.76", "air"),
     "fused_silica": sellmeier(
         (0.6961663, 0.4079426, 0.8974794), (0.0684043**2, 0.1162414**2, 9.896161**2),
         "I. H. Malitson, Interspecimen comparison of the refractive index of fused silica, "
-        "J. Opt. Soc. Am. 55, 1205-1209 (1965); n_d = 1.45846"),
+        "J. Opt. Soc. Am. 55, 1205-1209 (1965), at 20 C, n relative to air; n_d = 1.45846",
+        "air"),
     "diamond": sellmeier(
         (4.3356, 0.3306), (0.1060**2, 0.1750**2),
         "F. Peter, Z. Phys. 15, 358-368 (1923), the two-term fit n^2 - 1 = 4.3356 l^2/(l^2 - "
-        "0.1060^2) + 0.3306 l^2/(l^2 - 0.1750^2); n_d = 2.4175"),
+        "0.1060^2) + 0.3306 l^2/(l^2 - 0.1750^2) (Handbook of Optics, 3rd ed., vol. 4, at room "
+        "temperature); prism measurements in air, taken as relative to air (neither the "
+        "handbook nor refractiveindex.info states the reference; vacuum would raise n by "
+        "6.7e-4); n_d = 2.4175", "air"),
     "water": sellmeier(
         (5.684027565e-1, 1.726177391e-1, 2.086189578e-2, 1.130748688e-1),
         (5.101829712e-3, 1.821153936e-2, 2.620722293e-2, 1.069792721e1),
         "M. Daimon and A. Masumura, Measurement of the refractive index of distilled water "
         "from the near-infrared region to the ultraviolet region, Appl. Opt. 46, 3811-3820 "
-        "(2007), the four-term Sellmeier fit at 20.0 C (as tabulated by refractiveindex.info); "
-        "n_d = 1.3334, V_d = 55.76"),
+        "(2007), the four-term Sellmeier fit at 20.0 C (as tabulated by refractiveindex.info), "
+        "an absolute index (relative to vacuum); n_d = 1.3334, V_d = 55.76", "vacuum"),
 }
+
+#: older names kept for ``int_glass`` (a public interface): "bk7" and "sf11" were and
+#: are Schott's N-BK7 and N-SF11 (the lead-free glasses; the classic SF11 is
+#: "sf11-classic")
+ALIASES: dict[str, str] = {"bk7": "n-bk7", "sf11": "n-sf11"}
+
+#: every name ``int_glass`` accepts: the catalogue and its aliases (the same entries)
+GLASSES: dict[str, Index] = {**CATALOGUE, **{a: CATALOGUE[t] for a, t in ALIASES.items()}}
 
 
 class FormulaError(ValueError):
@@ -181,18 +255,19 @@ def parse_numbers(text: str, count: int) -> list[float]:
 
 
 def parse_sellmeier(text: str) -> Index:
-    """"B1, B2, B3, C1, C2, C3" (C in um^2, >= 0) as an :class:`Index`."""
+    """"B1, B2, B3, C1, C2, C3" (C in um^2, >= 0) as an absolute :class:`Index`."""
     v = parse_numbers(text, 6)
     if any(c < 0 for c in v[3:]):
         raise FormulaError(f"has a negative C (C_i are squared resonance wavelengths in um^2; "
                           f"got {text!r})")
-    return sellmeier(v[:3], v[3:], f"int_sellmeier {text!r}")
+    return sellmeier(v[:3], v[3:], f"int_sellmeier {text!r} (absolute: relative to vacuum)")
 
 
 def parse_cauchy(text: str) -> Index:
-    """"A, B" (B in um^2) as an :class:`Index`; n must stay > 0 over :data:`VISIBLE`."""
+    """"A, B" (B in um^2) as an absolute :class:`Index`; n must stay > 0 over
+    :data:`VISIBLE`."""
     a, b = parse_numbers(text, 2)
-    ix = cauchy(a, b, f"int_cauchy {text!r}")
+    ix = cauchy(a, b, f"int_cauchy {text!r} (absolute: relative to vacuum)")
     low = float(np.min(ix.index64(np.array(VISIBLE))))
     if not low > 0:
         raise FormulaError(f"gives n = {low:.4g} <= 0 in {VISIBLE[0]:g}-{VISIBLE[1]:g} nm "

@@ -26,9 +26,10 @@ LAMBDAS = (450.0, 520.0, 600.0, 680.0)
 
 #: published index values: BK7 from the issue (Schott's data sheet), n_d and V_d per glass
 BK7_VALUES = {400.0: 1.53085, 550.0: 1.51852, 700.0: 1.51306}
-N_D = {"bk7": 1.5168, "sf11": 1.78472, "fused_silica": 1.45846, "diamond": 2.4175,
-       "water": 1.3334}
-ABBE = {"bk7": 64.17, "sf11": 25.68, "water": 55.76}
+#: (each in its source's convention: Schott, Malitson and Peter relative to air, water absolute)
+N_D = {"bk7": 1.5168, "sf11": 1.78472, "sf11-classic": 1.78472, "fused_silica": 1.45846,
+       "diamond": 2.4175, "water": 1.3334}
+ABBE = {"bk7": 64.17, "sf11": 25.68, "sf11-classic": 25.76, "water": 55.76}
 
 
 def f32_index(index: ior.Index, lambdas) -> np.ndarray:
@@ -141,9 +142,10 @@ def random_wi(n, seed=0):
 @pytest.mark.parametrize("plugin", ["absorbingdielectric", "glossydielectric"])
 def test_rgb_uses_the_d_line(plugin):
     glass = mi.load_dict({"type": plugin, "int_glass": "sf11"})
-    const = mi.load_dict({"type": plugin, "int_ior": ior.GLASSES["sf11"].n_d})
+    # N-SF11's n_d is relative to air: the absolute int_ior that refracts the same is n_d * air
+    const = mi.load_dict({"type": plugin, "int_ior": ior.GLASSES["sf11"].n_d * AIR})
     eta = mi.traverse(glass)["eta"]
-    assert float(eta[0]) == pytest.approx(ior.GLASSES["sf11"].n_d / AIR, rel=1e-6)
+    assert float(eta[0]) == pytest.approx(ior.GLASSES["sf11"].n_d, rel=1e-6)
     wi, u1 = random_wi(512), np.random.default_rng(1).random(512)
     (a, wa), (b, wb) = sample_all(glass, wi, u1), sample_all(const, wi, u1)
     assert np.array_equal(wa, wb) and np.array_equal(to_np(a.wo), to_np(b.wo))
@@ -177,7 +179,10 @@ def fresnel64(cos_i, eta):
 
 
 def etas64(name):
-    return ior.GLASSES[name].index64(np.float32(LAMBDAS).astype(np.float64)) / AIR
+    """eta per wavelength in the default exterior: Schott's data (the glasses used here) are
+    relative to air, so in Mitsuba's air eta is the formula itself."""
+    assert ior.GLASSES[name].relative_to == "air"
+    return ior.GLASSES[name].index64(np.float32(LAMBDAS).astype(np.float64))
 
 
 @pytest.mark.parametrize("mode", [RAD, IMP])
@@ -443,9 +448,12 @@ def test_hero_collapse_costs_noise_and_glossy_blurs(dispersion_tables):
 
 def test_abbe_table(dispersion_tables):
     _, _, numbers = dispersion_tables[3]
+    assert set(numbers) == set(ior.CATALOGUE)  # aliases are not listed twice
     for name, v in ABBE.items():
+        name = ior.ALIASES.get(name, name)
         assert numbers[name]["abbe"] == pytest.approx(v, abs=0.006)
         assert numbers[name]["published_abbe"] == v
+    assert numbers["n-bk7"]["relative_to"] == "air" and numbers["water"]["relative_to"] == "vacuum"
 
 
 def test_traversed_eta_scales_the_dispersive_curve():
@@ -454,10 +462,10 @@ def test_traversed_eta_scales_the_dispersive_curve():
     glass = mi.load_dict({"type": "absorbingdielectric", "int_glass": "bk7"})
     params = mi.traverse(glass)
     n_d = ior.GLASSES["bk7"].n_d
-    assert float(params["eta"][0]) == pytest.approx(n_d / AIR, rel=1e-6)
-    params["eta"] = 1.2 * n_d / AIR
+    assert float(params["eta"][0]) == pytest.approx(n_d, rel=1e-6)  # relative to air, in air
+    params["eta"] = 1.2 * n_d
     params.update()
     wi = np.tile([0.6, 0.0, 0.8], (4, 1))
     bs, w = sample_all(glass, wi, (np.arange(4) + 0.999) / 4, mode=IMP)  # hero h = lane h
-    eta = 1.2 * ior.GLASSES["bk7"].index64(np.float32(LAMBDAS).astype(np.float64)) / AIR
+    eta = 1.2 * ior.GLASSES["bk7"].index64(np.float32(LAMBDAS).astype(np.float64))
     assert np.allclose(-to_np(bs.wo)[:, 0], 0.6 / eta, atol=1e-5)

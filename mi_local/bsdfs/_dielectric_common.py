@@ -12,11 +12,17 @@ Parameters read here (see the plugins' docstrings for the tables):
   ``eta = int_ior / ext_ior`` and traversed as ``eta`` (like ``dielectric``).
 * ``int_glass`` / ``int_sellmeier`` / ``int_cauchy``: a dispersive interior
   index (:mod:`mi_local.ior`), given instead of ``int_ior`` (exactly one of the
-  four). RGB variants use its index n_d at the d line (587.56 nm): ``eta =
-  n_d / ext_ior``. Spectral variants refract each wavelength by its own index,
+  four). Its formula's n is relative to the medium of its source (``relative_to``:
+  air for Schott's glasses and fused silica, vacuum for water and for user
+  formulas); the interface refracts with the absolute index n_abs = n *
+  ``to_absolute`` (n_rel_air * 1.000277, Mitsuba's air, for air-relative data).
+  RGB variants use the index at the d line (587.56 nm): ``eta = n_abs,d /
+  ext_ior`` (so "bk7" = N-BK7 in the default air: eta = 1.51680, Schott's
+  n_d). Spectral variants refract each wavelength by its own index,
   eta(lambda) = eta * n(lambda) / n_d (so the traversed ``eta`` still scales the
-  whole curve), through a hero wavelength (Wilkie et al. 2014, "Hero Wavelength
-  Spectral Sampling", EGSR): ``_pick_hero`` and the plugins' ``sample``.
+  whole curve; the reference medium's constant factor cancels in the ratio),
+  through a hero wavelength (Wilkie et al. 2014, "Hero Wavelength Spectral
+  Sampling", EGSR): ``_pick_hero`` and the plugins' ``sample``.
   A formula that does not disperse (Cauchy B = 0; Sellmeier terms with B = 0 or
   C = 0) is a constant index, and traces none of the dispersion code.
 * ``sigma_a``: absorption coefficient per unit length, an unbounded texture
@@ -152,13 +158,15 @@ class DielectricInterface(BSDFPlugin):
         interior = read_interior(props, name)
         ext_ior = read_ior(props, name, "ext_ior", "air")
         self.m_index = interior if isinstance(interior, ior.Index) else None
-        int_ior = interior.n_d if self.m_index is not None else interior
+        # the absolute interior index over the exterior's: an air-relative glass in
+        # Mitsuba's air refracts with its data sheet's n
+        int_ior = interior.absolute_n_d if self.m_index is not None else interior
         self.m_eta = opaque(int_ior / ext_ior)
         # The dispersion code exists only where it can act: a spectral variant and
         # an index that varies (a Python `if` on this construction-time fact).
         self.m_dispersion = (self.m_index if self.m_index is not None and mi.is_spectral
                              and self.m_index.disperses else None)
-        self.m_inv_n_d = 1.0 / int_ior
+        self.m_inv_n_d = 1.0 / (interior.n_d if self.m_index is not None else interior)
         self.m_scale = opaque(get_float(props, name, "scale", 1.0, minimum=0.0))
         self.m_sigma_a = self._read_sigma(props)
 
@@ -276,6 +284,7 @@ class DielectricInterface(BSDFPlugin):
         parts = [f"eta={scalar(self.m_eta):.6g}"]
         if self.m_index is not None:
             parts.append(f"index={self.m_index.kind}{self.m_index.b + self.m_index.c}"
+                         f" relative to {self.m_index.relative_to}"
                          + (" (dispersive)" if self.m_dispersion is not None else ""))
         parts += [f"sigma_a={self.m_sigma_a}", f"scale={scalar(self.m_scale):.6g}"]
         if self.m_specular_reflectance is not None:

@@ -30,19 +30,24 @@ sigma_t = beta under ``volpath`` (the reference scenes glass_absorbing*.xml).
    * - ``int_glass``
      - string
      - (none)
-     - instead of ``int_ior``: a dispersive glass of :data:`mi_local.ior.GLASSES`
-       ("bk7" = Schott N-BK7, "sf11", "fused_silica", "diamond", "water"; each
-       cited there). RGB variants use its index at the d line (587.56 nm)
+     - instead of ``int_ior``: a dispersive glass of :data:`mi_local.ior.GLASSES`,
+       each cited there with its reference medium: "n-bk7" (Schott N-BK7, n_d =
+       1.51680 relative to air), "n-sf11" (Schott N-SF11, V_d 25.68),
+       "sf11-classic" (Schott SF11, V_d 25.76), "fused_silica" (Malitson),
+       "diamond" (Peter), all relative to air, and "water" (Daimon &
+       Masumura, absolute); "bk7" and "sf11" are aliases of "n-bk7" and
+       "n-sf11". RGB variants use its index at the d line (587.56 nm)
    * - ``int_sellmeier``
      - string
      - (none)
      - instead of ``int_ior``: "B1, B2, B3, C1, C2, C3", n^2 = 1 + sum B_i l^2 /
-       (l^2 - C_i), l in um, C_i >= 0 in um^2. RGB variants: its index at 587.56 nm
+       (l^2 - C_i), l in um, C_i >= 0 in um^2, an absolute n (relative to
+       vacuum). RGB variants: its index at 587.56 nm
    * - ``int_cauchy``
      - string
      - (none)
      - instead of ``int_ior``: "A, B", n = A + B / l^2, l in um, B in um^2; n > 0
-       over 360-830 nm. RGB variants: its index at 587.56 nm
+       over 360-830 nm, an absolute n. RGB variants: its index at 587.56 nm
    * - ``ext_ior``
      - float or string
      - ``air``
@@ -68,7 +73,16 @@ sigma_t = beta under ``volpath`` (the reference scenes glass_absorbing*.xml).
 
 ``eta = int_ior / ext_ior`` is traversed as ``eta`` (opaque), like ``dielectric``.
 Exactly one of ``int_ior``, ``int_glass``, ``int_sellmeier`` and ``int_cauchy``
-may be given (none: ``int_ior`` = "bk7", Mitsuba's 1.5046).
+may be given (none: ``int_ior`` = "bk7", Mitsuba's 1.5046, its table's constant,
+not N-BK7).
+
+Reference medium: ``int_ior`` and ``ext_ior`` are absolute indices, as in
+Mitsuba ("air" = 1.000277). A glass of ``int_glass`` whose data are relative to
+air is made absolute first, n_abs = n_rel_air * 1.000277 (Mitsuba's air, a
+constant: :mod:`mi_local.ior`), so eta = n_abs / ext_ior: with the default
+exterior "n-bk7" refracts with eta = 1.51680 (Schott's n_d, relative to air) in
+RGB variants and with Schott's n(lambda) at each wavelength in spectral ones;
+with ``ext_ior`` = 1 (vacuum) with n(lambda) * 1.000277.
 
 Dispersion (spectral variants, a dispersive interior index): each of the N = 4
 wavelengths of a path has its own eta(lambda) = eta n(lambda) / n_d, but a path

@@ -51,9 +51,13 @@ some light even where wi is beyond the critical angle); ``pdf`` depends on
      - string
      - (none)
      - a dispersive interior index instead of ``int_ior`` (exactly one of the
-       four), as in ``absorbingdielectric``: a glass name, "B1, B2, B3, C1, C2,
-       C3" (C in um^2) or "A, B" (B in um^2). RGB variants use the index at the
-       d line (587.56 nm)
+       four), as in ``absorbingdielectric``: a glass name ("n-bk7" or "bk7",
+       "n-sf11" or "sf11", "sf11-classic", "fused_silica", "diamond", "water"),
+       "B1, B2, B3, C1, C2, C3" (C in um^2) or "A, B" (B in um^2). RGB variants
+       use the index at the d line (587.56 nm). Air-relative data (Schott's,
+       Malitson's, Peter's) are made absolute with Mitsuba's air: with the
+       default ``ext_ior`` "bk7" refracts with eta = 1.51680, Schott's n_d
+       relative to air (see ``absorbingdielectric``)
    * - ``sigma_a``
      - float, spectrum, unbounded RGB or texture
      - 0

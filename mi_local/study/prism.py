@@ -12,7 +12,11 @@ by light tracing (``ptracer``), in ``llvm_ad_spectral``, to an XYZ film.
 
 The analytic deviation of the beam's centre ray at wavelength lambda is
 delta = theta_1 + theta_4 - A, with sin theta_2 = sin theta_1 / n,
-theta_3 = A - theta_2 and sin theta_4 = n sin theta_3 (n relative to air). The
+theta_3 = A - theta_2 and sin theta_4 = n sin theta_3, where n is the glass's
+index relative to the air around it (Mitsuba's air, the default ``ext_ior``),
+taken from the data's own convention (:meth:`Geometry.n`): the formula's value
+itself for data relative to air (Schott's N-SF11), the formula over
+:data:`AIR` for absolute data. The
 measured one is the angle between the incident direction and the line from the
 ray's analytic exit point to the centroid, on the screen, of a narrow-band
 render (a ``regular`` spectrum of the spot, 5 nm wide, moved by ``mi.traverse``).
@@ -70,7 +74,10 @@ class Geometry:
         return np.array([[-w, 0.0], [w, 0.0], [0.0, h]])
 
     def n(self, nm: float) -> float:
-        return float(self.glass.index64(nm)) / AIR
+        """The index relative to the surrounding air: a data sheet relative to air gives
+        it directly; an absolute one is divided by the air's absolute index."""
+        value = float(self.glass.index64(nm))
+        return value if self.glass.relative_to == "air" else value / AIR
 
     @property
     def theta1(self) -> float:
@@ -260,11 +267,11 @@ def timed_render(scene, params, values: np.ndarray, spp: int, seed: int) -> tupl
 # ------------------------------------------------------------------ the measurements
 
 #: the glass of the experiment and the glossy exponent of its blurred twin
-GLASS, GLOSSY_EXPONENT = "sf11", 20000.0
+GLASS, GLOSSY_EXPONENT = "n-sf11", 20000.0
 #: budget name -> (film width, film height, light paths per pixel)
 SIZES = {"tiny": (128, 16, 16), "quick": (256, 32, 64), "full": (512, 64, 256)}
-#: the published Abbe numbers the table is checked against (``ior.GLASSES`` sources)
-PUBLISHED_ABBE = {"bk7": 64.17, "sf11": 25.68, "water": 55.76}
+#: the published Abbe numbers the table is checked against (``ior.CATALOGUE`` sources)
+PUBLISHED_ABBE = {"n-bk7": 64.17, "n-sf11": 25.68, "sf11-classic": 25.76, "water": 55.76}
 _VARIANT = "llvm_ad_spectral"
 
 
@@ -298,7 +305,8 @@ def _run(budget_name: str) -> dict:
     materials = {
         "dispersive": {"type": "absorbingdielectric", "int_glass": GLASS},
         # the same glass without dispersion, at the index of the measured band's centre
-        "constant": {"type": "absorbingdielectric", "int_ior": glass.index64(CENTRE_NM)},
+        # (int_ior is absolute, as Mitsuba's: the index relative to air times the air's)
+        "constant": {"type": "absorbingdielectric", "int_ior": geo.n(CENTRE_NM) * AIR},
         "glossy": {"type": "glossydielectric", "int_glass": GLASS, "exponent": GLOSSY_EXPONENT},
     }
     previous = mi.variant()
@@ -368,14 +376,14 @@ def deviation_table(budget) -> tuple[list[str], list[list[str]], dict, dict]:
               "screen spans the deviations "
               f"{_span(r, geo)} (deg), left to right":
               r["images"]["dispersive"],
-              f"a constant index, n = {ior.GLASSES[GLASS].index64(CENTRE_NM):.5f} ({GLASS} at "
+              f"a constant index, n = {geo.n(CENTRE_NM):.5f} relative to air ({GLASS} at "
               f"{CENTRE_NM:g} nm): a white spot":
               r["images"]["constant"],
               f"glossydielectric {GLASS}, p = {GLOSSY_EXPONENT:g}: the spectrum blurred":
               r["images"]["glossy"]}
     images = {k: np.clip(im, 0.0, None) / max(float(np.percentile(im, 99.9)), 1e-30)
               for k, im in images.items()}
-    cols = ["band", "n / n_air", "analytic deviation (deg)", "measured (deg)", "difference",
+    cols = ["band", "n (relative to air)", "analytic deviation (deg)", "measured (deg)", "difference",
             "one pixel (deg)", "within one pixel"]
     return cols, rows, numbers, images
 
@@ -424,14 +432,15 @@ def blur_table(budget) -> tuple[list[str], list[list[str]], dict]:
 
 
 def abbe_table(budget) -> tuple[list[str], list[list[str]], dict]:
-    """n_F, n_d, n_C and V_d of every glass of the table."""
+    """n_F, n_d, n_C (each in its data's own convention) and V_d of every glass of the
+    table (aliases left out)."""
     rows, numbers = [], {}
-    for name, g in ior.GLASSES.items():
+    for name, g in ior.CATALOGUE.items():
         n_f, n_c = float(g.index64(ior.LINE_F)), float(g.index64(ior.LINE_C))
         pub = PUBLISHED_ABBE.get(name)
-        rows.append([name, f"{n_f:.5f}", f"{g.n_d:.5f}", f"{n_c:.5f}", f"{g.abbe:.2f}",
-                     f"{pub:.2f}" if pub else "-"])
-        numbers[name] = {"n_F": n_f, "n_d": g.n_d, "n_C": n_c, "abbe": g.abbe,
-                         "published_abbe": pub}
-    return ["glass", "n_F (486.13 nm)", "n_d (587.56 nm)", "n_C (656.27 nm)", "V_d",
-            "published V_d"], rows, numbers
+        rows.append([name, g.relative_to, f"{n_f:.5f}", f"{g.n_d:.5f}", f"{n_c:.5f}",
+                     f"{g.abbe:.2f}", f"{pub:.2f}" if pub else "-"])
+        numbers[name] = {"relative_to": g.relative_to, "n_F": n_f, "n_d": g.n_d, "n_C": n_c,
+                         "abbe": g.abbe, "published_abbe": pub}
+    return ["glass", "n relative to", "n_F (486.13 nm)", "n_d (587.56 nm)", "n_C (656.27 nm)",
+            "V_d", "published V_d"], rows, numbers
