@@ -215,8 +215,8 @@ CATALOGUE: dict[str, Index] = {
         "F. Peter, Z. Phys. 15, 358-368 (1923), the two-term fit n^2 - 1 = 4.3356 l^2/(l^2 - "
         "0.1060^2) + 0.3306 l^2/(l^2 - 0.1750^2) (Handbook of Optics, 3rd ed., vol. 4, at room "
         "temperature); prism measurements in air, taken as relative to air (neither the "
-        "handbook nor refractiveindex.info states the reference; vacuum would raise n by "
-        "6.7e-4); n_d = 2.4175", "air"),
+        "handbook nor refractiveindex.info states the reference; were the data absolute, "
+        "the index refracted with would be 6.7e-4 lower); n_d = 2.4175", "air"),
     "water": sellmeier(
         (5.684027565e-1, 1.726177391e-1, 2.086189578e-2, 1.130748688e-1),
         (5.101829712e-3, 1.821153936e-2, 2.620722293e-2, 1.069792721e1),

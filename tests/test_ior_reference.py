@@ -84,7 +84,10 @@ def test_data_sheet_numbers_and_their_convention():
         assert f"relative to {medium}" in entry.source, name
         assert np.max(np.abs(entry.index64(lam) - sellmeier64(coeffs, lam))) < 1e-12, name
     assert ior.CATALOGUE["fused_silica"].relative_to == "air"  # Malitson 1965
-    assert ior.CATALOGUE["diamond"].relative_to == "air"  # Peter 1923, measured in air
+    diamond = ior.CATALOGUE["diamond"]
+    assert diamond.relative_to == "air"  # Peter 1923, measured in air (an inference)
+    # the source's number for what the other reading would change
+    assert round(diamond.absolute_n_d - diamond.n_d, 5) == 6.7e-4 and "6.7e-4" in diamond.source
 
 
 def test_aliases_name_the_lead_free_glasses():
