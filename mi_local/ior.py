@@ -23,9 +23,10 @@ helium), F (486.1327 nm, hydrogen) and C (656.2725 nm, hydrogen) lines.
 The reference medium. A formula gives n in its source's convention, which each
 :class:`Index` records in ``relative_to``: "air" (Schott's catalogue glasses,
 measured relative to air at 20 C and 1013.25 hPa; Malitson's fused silica) or
-"vacuum" (an absolute index: Daimon & Masumura's water; also every user
-formula, ``int_sellmeier`` and ``int_cauchy``). ``index`` and
-``index64`` are the formula itself, the number a data sheet prints. The
+"vacuum" (an absolute index: Daimon & Masumura's water; also a user formula,
+``int_sellmeier`` or ``int_cauchy``, unless ``int_relative_to`` is "air").
+``index`` and ``index64`` are the formula itself, the number a data sheet
+prints. The
 dielectrics refract with the absolute index, n_abs = n_rel_air * :data:`N_AIR`
 for air-relative data (n_abs = n for absolute data), divided by the exterior's
 absolute index: eta = n_abs / ext_ior. :data:`N_AIR` is a constant, Mitsuba's
@@ -254,20 +255,22 @@ def parse_numbers(text: str, count: int) -> list[float]:
     return values
 
 
-def parse_sellmeier(text: str) -> Index:
-    """"B1, B2, B3, C1, C2, C3" (C in um^2, >= 0) as an absolute :class:`Index`."""
+def parse_sellmeier(text: str, relative_to: str = "vacuum") -> Index:
+    """"B1, B2, B3, C1, C2, C3" (C in um^2, >= 0) as an :class:`Index` relative to
+    ``relative_to`` (absolute by default)."""
     v = parse_numbers(text, 6)
     if any(c < 0 for c in v[3:]):
         raise FormulaError(f"has a negative C (C_i are squared resonance wavelengths in um^2; "
                           f"got {text!r})")
-    return sellmeier(v[:3], v[3:], f"int_sellmeier {text!r} (absolute: relative to vacuum)")
+    return sellmeier(v[:3], v[3:], f"int_sellmeier {text!r}, n relative to {relative_to}",
+                     relative_to)
 
 
-def parse_cauchy(text: str) -> Index:
-    """"A, B" (B in um^2) as an absolute :class:`Index`; n must stay > 0 over
-    :data:`VISIBLE`."""
+def parse_cauchy(text: str, relative_to: str = "vacuum") -> Index:
+    """"A, B" (B in um^2) as an :class:`Index` relative to ``relative_to`` (absolute by
+    default); n must stay > 0 over :data:`VISIBLE`."""
     a, b = parse_numbers(text, 2)
-    ix = cauchy(a, b, f"int_cauchy {text!r} (absolute: relative to vacuum)")
+    ix = cauchy(a, b, f"int_cauchy {text!r}, n relative to {relative_to}", relative_to)
     low = float(np.min(ix.index64(np.array(VISIBLE))))
     if not low > 0:
         raise FormulaError(f"gives n = {low:.4g} <= 0 in {VISIBLE[0]:g}-{VISIBLE[1]:g} nm "

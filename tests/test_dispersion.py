@@ -104,6 +104,11 @@ def test_pole_and_negative_square_stay_finite():
     ({"int_cauchy": "1.5"}, "int_cauchy"),
     ({"int_cauchy": "1.5, x"}, "int_cauchy"),
     ({"int_cauchy": "-1, 0.01"}, "int_cauchy"),
+    ({"int_ior": 1.5, "int_relative_to": "air"}, "int_relative_to"),
+    ({"int_relative_to": "air"}, "int_relative_to"),  # the default int_ior
+    ({"int_glass": "bk7", "int_relative_to": "air"}, "int_relative_to"),
+    ({"int_cauchy": "1.5, 0.004", "int_relative_to": "glass"}, "int_relative_to"),
+    ({"int_cauchy": "1.5, 0.004", "int_relative_to": 1.0}, "int_relative_to"),
 ])
 @pytest.mark.parametrize("plugin", ["absorbingdielectric", "glossydielectric"])
 def test_bad_index_names_parameter(plugin, extra, culprit):

@@ -227,14 +227,30 @@ def test_absolute_water_is_divided_by_air(plugin):
         n_d, abs=1e-5)
 
 
-def test_user_formulas_are_absolute():
-    """An ``int_sellmeier`` is an absolute index (documented): Schott's coefficients typed in
-    refract with n / 1.000277 in air, as an int_ior of the same number would."""
-    mi_local.register("llvm_ad_rgb")
+@pytest.mark.parametrize("plugin", PLUGINS)
+def test_user_formulas_absolute_or_relative_to_air(plugin):
+    """An ``int_sellmeier`` is an absolute index by default: Schott's coefficients typed in
+    refract with n / 1.000277 in air, as an int_ior of the same number would; with
+    ``int_relative_to`` "air" they refract as ``int_glass`` does, in RGB and spectral."""
     text = ", ".join(str(x) for x in (*SCHOTT_N_BK7[0], *SCHOTT_N_BK7[1]))
-    bsdf = mi.load_dict({"type": "absorbingdielectric", "int_sellmeier": text})
+    extra = {"exponent": GLOSSY_P} if plugin == "glossydielectric" else {}
     n_d = float(sellmeier64(SCHOTT_N_BK7, D_LINE))
-    assert measured_eta(bsdf, 0.5) == pytest.approx(n_d / MITSUBA_AIR, abs=1e-5)
+    mi_local.register("llvm_ad_rgb")
+    absolute = mi.load_dict({"type": plugin, "int_sellmeier": text, **extra})
+    assert measured_eta(absolute, 0.5) == pytest.approx(n_d / MITSUBA_AIR, abs=1e-5)
+    cauchy = mi.load_dict({"type": plugin, "int_cauchy": "1.5, 0.004",
+                           "int_relative_to": "air", **extra})
+    assert measured_eta(cauchy, 0.5) == pytest.approx(1.5 + 0.004 / (D_LINE * 1e-3) ** 2,
+                                                      abs=1e-5)
+    mi_local.register("llvm_ad_spectral")
+    lambdas = SPECTRAL[0]
+    schott = sellmeier64(SCHOTT_N_BK7, np.float32(lambdas).astype(np.float64))
+    for rel, expected in (("air", schott), ("vacuum", schott / MITSUBA_AIR)):
+        bsdf = mi.load_dict({"type": plugin, "int_sellmeier": text, "int_relative_to": rel,
+                             **extra})
+        for hero in range(4):
+            assert measured_eta(bsdf, 0.6, lambdas, hero, pairs=16) == pytest.approx(
+                expected[hero], abs=1e-5), rel
 
 
 # ------------------------------------------------------------------ the prism model

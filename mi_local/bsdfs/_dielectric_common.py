@@ -16,6 +16,8 @@ Parameters read here (see the plugins' docstrings for the tables):
   air for Schott's glasses and fused silica, vacuum for water and for user
   formulas); the interface refracts with the absolute index n_abs = n *
   ``to_absolute`` (n_rel_air * 1.000277, Mitsuba's air, for air-relative data).
+  ``int_relative_to`` ("vacuum", default, or "air") gives a user formula's
+  reference medium (so Schott coefficients typed in refract as ``int_glass``).
   RGB variants use the index at the d line (587.56 nm): ``eta = n_abs,d /
   ext_ior`` (so "bk7" = N-BK7 in the default air: eta = 1.51680, Schott's
   n_d). Spectral variants refract each wavelength by its own index,
@@ -103,6 +105,28 @@ def lookup_ior_name(plugin: str, name: str, ior_name: str) -> float:
 #: the parameters that give the interior index; exactly one of them may be set
 INTERIOR_KEYS = ("int_ior", "int_glass", "int_sellmeier", "int_cauchy")
 _PARSERS = {"int_sellmeier": ior.parse_sellmeier, "int_cauchy": ior.parse_cauchy}
+#: the reference medium of a user formula ("vacuum", the default, or "air")
+RELATIVE_KEY = "int_relative_to"
+
+
+def _read_relative_to(props: mi.Properties, plugin: str, key: str) -> str:
+    """``int_relative_to`` of a user formula: "vacuum" (absent) or "air"; refused with
+    ``int_ior`` (absolute, as Mitsuba's) and ``int_glass`` (each glass knows its own)."""
+    if RELATIVE_KEY not in props:
+        return "vacuum"
+    if key not in _PARSERS:
+        why = ("an absolute index, as Mitsuba's" if key == "int_ior"
+               else "each glass has its own reference medium")
+        raise ParameterError(plugin, RELATIVE_KEY, f"applies to int_sellmeier and int_cauchy "
+                             f"only (not to {key}: {why})")
+    if props.type(RELATIVE_KEY) != _T.String:
+        raise ParameterError(plugin, RELATIVE_KEY,
+                             f"must be a string (got a {props.type(RELATIVE_KEY)})")
+    value = str(props.get(RELATIVE_KEY))
+    if value not in ior.REFERENCES:
+        raise ParameterError(plugin, RELATIVE_KEY, f"must be one of "
+                             f"{', '.join(map(repr, ior.REFERENCES))} (got {value!r})")
+    return value
 
 
 def read_interior(props: mi.Properties, plugin: str) -> float | ior.Index:
@@ -113,6 +137,7 @@ def read_interior(props: mi.Properties, plugin: str) -> float | ior.Index:
         raise ParameterError(plugin, given[1], f"cannot be combined with '{given[0]}': give "
                              f"exactly one of {', '.join(INTERIOR_KEYS)}")
     key = given[0] if given else "int_ior"
+    relative_to = _read_relative_to(props, plugin, key)
     if key == "int_ior":
         return read_ior(props, plugin, key, "bk7")
     if props.type(key) != _T.String:
@@ -124,7 +149,7 @@ def read_interior(props: mi.Properties, plugin: str) -> float | ior.Index:
                                  f"{', '.join(ior.GLASSES)}")
         return ior.GLASSES[text]
     try:
-        index = _PARSERS[key](text)
+        index = _PARSERS[key](text, relative_to)
     except ior.FormulaError as err:
         raise ParameterError(plugin, key, str(err)) from None
     problem = index.visible_problem()

@@ -48,6 +48,12 @@ sigma_t = beta under ``volpath`` (the reference scenes glass_absorbing*.xml).
      - (none)
      - instead of ``int_ior``: "A, B", n = A + B / l^2, l in um, B in um^2; n > 0
        over 360-830 nm, an absolute n. RGB variants: its index at 587.56 nm
+   * - ``int_relative_to``
+     - string
+     - ``vacuum``
+     - with ``int_sellmeier`` or ``int_cauchy`` only: the formula's reference
+       medium, "vacuum" (an absolute n) or "air" (n relative to air, as a glass
+       maker's data sheet gives it: made absolute with Mitsuba's air, 1.000277)
    * - ``ext_ior``
      - float or string
      - ``air``

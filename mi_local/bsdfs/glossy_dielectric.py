@@ -58,6 +58,11 @@ some light even where wi is beyond the critical angle); ``pdf`` depends on
        Malitson's, Peter's) are made absolute with Mitsuba's air: with the
        default ``ext_ior`` "bk7" refracts with eta = 1.51680, Schott's n_d
        relative to air (see ``absorbingdielectric``)
+   * - ``int_relative_to``
+     - string
+     - ``vacuum``
+     - a user formula's reference medium, "vacuum" or "air" (as in
+       ``absorbingdielectric``)
    * - ``sigma_a``
      - float, spectrum, unbounded RGB or texture
      - 0
