@@ -276,3 +276,28 @@ def parse_cauchy(text: str, relative_to: str = "vacuum") -> Index:
         raise FormulaError(f"gives n = {low:.4g} <= 0 in {VISIBLE[0]:g}-{VISIBLE[1]:g} nm "
                           f"(got {text!r})")
     return ix
+
+
+def lookup_ior_name(plugin: str, name: str, ior_name: str) -> float:
+    """An index by name from Mitsuba's IOR table (include/mitsuba/render/ior.h), through
+    ``mi.lookup_ior``; ``plugin`` and ``name`` name the culprit in an error.
+
+    A string that reads as a number ("1.5", e.g. from a ``$int_ior`` default) is that number.
+    """
+    try:
+        return float(ior_name)
+    except ValueError:
+        pass
+    import mitsuba as mi
+
+    from mi_local.params import ParameterError
+
+    tmp = mi.Properties("ior")
+    tmp[name] = ior_name
+    try:
+        return float(mi.lookup_ior(tmp, name, ior_name))
+    except RuntimeError as err:
+        choices = str(err).split("Valid choices are:")[-1].strip()
+        raise ParameterError(
+            plugin, name, f"names no known material ({ior_name!r}); valid names: {choices}"
+        ) from None

@@ -74,32 +74,12 @@ def read_ior(props: mi.Properties, plugin: str, name: str, default: str) -> floa
         if kind in (_T.Float, _T.Integer):
             value = float(props.get(name))
         elif kind == _T.String:
-            value = lookup_ior_name(plugin, name, str(props.get(name)))
+            value = ior.lookup_ior_name(plugin, name, str(props.get(name)))
         else:
             raise ParameterError(plugin, name, f"must be a number or an IOR name (got a {kind})")
     else:
-        value = lookup_ior_name(plugin, name, default)
+        value = ior.lookup_ior_name(plugin, name, default)
     return check_float(plugin, name, value, minimum=0.0, strict=True)
-
-
-def lookup_ior_name(plugin: str, name: str, ior_name: str) -> float:
-    """Mitsuba's IOR table (include/mitsuba/render/ior.h) through ``mi.lookup_ior``.
-
-    A string that reads as a number ("1.5", e.g. from a ``$int_ior`` default) is that number.
-    """
-    try:
-        return float(ior_name)
-    except ValueError:
-        pass
-    tmp = mi.Properties("ior")
-    tmp[name] = ior_name
-    try:
-        return float(mi.lookup_ior(tmp, name, ior_name))
-    except RuntimeError as err:
-        choices = str(err).split("Valid choices are:")[-1].strip()
-        raise ParameterError(
-            plugin, name, f"names no known material ({ior_name!r}); valid names: {choices}"
-        ) from None
 
 
 #: the parameters that give the interior index; exactly one of them may be set

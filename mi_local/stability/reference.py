@@ -145,7 +145,7 @@ def _glossydielectric(pr: Mapping, wi: np.ndarray, wo: np.ndarray, eta: float):
 def eta_of(plugin: str, params: Mapping) -> float:
     """int_ior / ext_ior of a dielectric's parameters (names looked up), rounded to float32;
     an ``eta`` among them is taken as it is (the traversed ratio, for finite differences)."""
-    from mi_local.bsdfs._dielectric_common import lookup_ior_name
+    from mi_local.ior import lookup_ior_name
 
     if "eta" in params:
         return float(params["eta"])
