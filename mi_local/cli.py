@@ -3,6 +3,8 @@
     mi-local render SCENE.xml [-o OUT] [--spp N] [--variant V] [-D key=value ...]
     mi-local report [--quick|--full] [--out DIR] [--only NAME ...]   (mi_local.study.cli)
     mi-local stability [--quick] [--out DIR]                        (mi_local.stability)
+    mi-local convert SCENE.obj [--to physical|empirical] [--mapping fit|walter|blender]
+                     [--out DIR]                                    (mi_local.convert)
 
 Bad input (a missing file, malformed XML, an unknown plugin, a bad parameter or
 flag) is answered with one line on stderr that names the file and the
@@ -130,10 +132,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     # the report and stability commands live beside the code they drive; each
     # add_*_command(subparsers) adds one subcommand whose args.func runs it
+    from mi_local.convert.cli import add_convert_command
     from mi_local.stability import add_stability_command
     from mi_local.study.cli import add_report_command
 
-    for add_command in (add_report_command, add_stability_command):
+    for add_command in (add_report_command, add_stability_command, add_convert_command):
         add_command(sub)
     return parser
 

@@ -13,7 +13,7 @@ Experiments, the benchmark and the stability table name a scene file (found by
   named properties, and keeps the others.
 
 Property values: bool, int, float, str, a 3-sequence (``rgb``), :class:`Vector`
-(``vector``) or a dict (a nested plugin). :func:`load` accepts a scene file or
+(``vector``), :class:`Transform` (``transform``) or a dict (a nested plugin). :func:`load` accepts a scene file or
 a whole scene as a ``mi.load_dict`` dict.
 """
 
@@ -38,6 +38,32 @@ class Vector(tuple):
         return super().__new__(cls, values)
 
 
+class Transform(tuple):
+    """A transform property (``<transform>``) as steps applied in order, e.g.
+    ``Transform([("scale", (2, 2, 1)), ("translate", (0.1, 0, 0))])`` (a texture's
+    ``to_uv``: scale, then translate)."""
+
+    STEPS = ("scale", "translate")
+
+    def __new__(cls, steps):
+        steps = tuple((str(op), tuple(float(v) for v in xyz)) for op, xyz in steps)
+        for op, xyz in steps:
+            if op not in cls.STEPS or len(xyz) != 3:
+                raise ValueError(f"Transform step {op} {xyz}: expected scale or translate "
+                                 "with 3 components")
+        return super().__new__(cls, steps)
+
+    def matrix(self):
+        """The same transform as ``mi.ScalarTransform4f`` (for ``mi.load_dict``)."""
+        import mitsuba as mi
+
+        t = mi.ScalarTransform4f()
+        for op, xyz in self:
+            step = getattr(mi.ScalarTransform4f(), op)(mi.ScalarVector3f(*xyz))
+            t = step @ t
+        return t
+
+
 def find_scene(name: str | Path) -> Path:
     """An existing path, else a file of the embedded scenes."""
     path = Path(name)
@@ -59,6 +85,11 @@ def _property(name: str, value) -> ET.Element:
         return ET.Element("float", name=name, value=repr(value))
     if isinstance(value, Vector):
         return ET.Element("vector", name=name, value=", ".join(repr(v) for v in value))
+    if isinstance(value, Transform):
+        el = ET.Element("transform", name=name)
+        for op, (x, y, z) in value:
+            ET.SubElement(el, op, x=repr(x), y=repr(y), z=repr(z))
+        return el
     if isinstance(value, (list, tuple)) and len(value) == 3:
         return ET.Element("rgb", name=name, value=", ".join(repr(float(v)) for v in value))
     if isinstance(value, Mapping):  # a nested plugin, e.g. a medium or a texture
@@ -166,7 +197,9 @@ def plugin_dict(spec: Mapping) -> dict:
     """The same plugin description for ``mi.load_dict`` (3-lists become ``rgb``)."""
     out = {}
     for key, value in spec.items():
-        if isinstance(value, Vector):
+        if isinstance(value, Transform):
+            value = value.matrix()
+        elif isinstance(value, Vector):
             import mitsuba as mi
 
             value = mi.ScalarVector3f(*value)

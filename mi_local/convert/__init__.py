@@ -1,0 +1,131 @@
+"""``mi-local convert``: legacy OBJ/MTL scenes into Mitsuba, faithful or physical.
+
+:func:`convert` reads an OBJ and its MTL files (:mod:`.obj`, :mod:`.mtl`), maps
+each material twice (:mod:`.mapping`): faithfully to the MTL equations with this
+project's empirical plugins, and to Mitsuba's built-ins, measures the difference
+of the two on a preview render (:mod:`.preview`), and writes the output folder
+(:mod:`.writer`): ``scene.xml`` with the chosen side, ``meshes/``, ``textures/``
+and ``materials.json``. The command line is :mod:`.cli`.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from mi_local._cliutil import UsageError
+from mi_local.convert import mapping, mtl, obj, writer
+from mi_local.convert.mapping import RULES, Converted
+from mi_local.convert.textures import Baker
+from mi_local.io import write_json
+
+TARGETS = ("physical", "empirical")
+
+
+def _default(name: str, why: str) -> Converted:
+    grey = [mapping.DEFAULT_KD] * 3
+    out = Converted(name, [], {"type": "twosided", "bsdf": {"type": "lambert", "reflectance": grey}},
+                    {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": grey}})
+    out.notes.append(why)
+    return out
+
+
+def read_scene(obj_path: Path, warn) -> tuple[obj.ObjScene, dict[str, mtl.Material]]:
+    """The OBJ and the materials of its mtllib files (a missing one is a warning)."""
+    if not obj_path.is_file():
+        raise UsageError(f"{obj_path}: OBJ file not found")
+    try:
+        scene = obj.read_obj(obj_path, warn)
+    except OSError as exc:
+        raise UsageError(f"{obj_path}: cannot read ({exc.strerror or exc})") from exc
+    materials: dict[str, mtl.Material] = {}
+    for path, stmt in scene.mtllibs:
+        try:
+            mtl.read_mtl(path, warn, materials)
+        except OSError:
+            warn(f"{stmt.at}: mtllib {path.name!r} not found or unreadable; its materials "
+                 "become a grey diffuse")
+    if not scene.groups:
+        raise UsageError(f"{obj_path}: no faces to convert")
+    return scene, materials
+
+
+def convert(obj_path: str | Path, out_dir: str | Path, to: str = "physical", rule: str = "fit",
+            *, measure: bool = True, spp: int = 64, res: int = 256, warn=None,
+            variant: str = "llvm_ad_rgb") -> dict:
+    """Convert ``obj_path`` into ``out_dir``; returns what materials.json holds.
+
+    ``warn(message)`` receives each warning (default: ``warning: ...`` on stderr)."""
+    import mi_local
+
+    if to not in TARGETS:
+        raise UsageError(f"--to: {to!r} is not one of {', '.join(TARGETS)}")
+    if rule not in RULES:
+        raise UsageError(f"--mapping: {rule!r} is not one of {', '.join(RULES)}")
+    warnings: list[str] = []
+
+    def note(message: str) -> None:
+        warnings.append(message)
+        (warn or (lambda m: print(f"warning: {m}", file=sys.stderr)))(message)
+
+    obj_path, out_dir = Path(obj_path), Path(out_dir)
+    scene, materials = read_scene(obj_path, note)
+    mi_local.register(variant)  # the faithful side's plugins, for the previews
+    baker = Baker(out_dir / "textures")
+    converted: dict[str, Converted] = {}
+    for name, group in scene.groups.items():
+        if name in materials:
+            converted[name] = mapping.convert_material(materials[name], rule, baker, note)
+        elif name == obj.DEFAULT_MATERIAL:
+            converted[name] = _default(name, "faces before any usemtl: a grey diffuse")
+        else:
+            where = group.first.at if group.first else str(obj_path)
+            note(f"{where}: usemtl {name!r}: no such material in the mtllib files; a grey "
+                 "diffuse is used")
+            converted[name] = _default(name, "material not found: a grey diffuse")
+    records = {}
+    for name, c in converted.items():
+        record = {"source": c.source, "target": c.physical if to == "physical" else c.faithful,
+                  "faithful": c.faithful, "physical": c.physical, "emitter": c.emitter,
+                  "mapping": c.mapping, "unmapped": c.unmapped, "notes": c.notes}
+        if measure:
+            record["error"] = _error(c)
+        records[name] = record
+    taken: set[str] = set()
+    names = {name: writer.safe_name(name, taken) for name in converted}
+    targets = {name: (records[name]["target"], c.emitter) for name, c in converted.items()}
+    scene_path, added = writer.write_scene(out_dir, scene, targets, names, spp=spp, res=res)
+    result = {"obj": str(obj_path), "scene": str(scene_path), "to": to, "mapping": rule,
+              "light_added": added, "materials": records, "warnings": warnings}
+    for name, record in records.items():  # the written scene's (relative) texture paths
+        record["target"] = writer.localize_textures(record["target"], out_dir, {})
+    write_json(out_dir / "materials.json", result)
+    return result
+
+
+def _error(c: Converted) -> dict:
+    from mi_local.convert import preview
+
+    if c.faithful == c.physical:
+        return {"relmse": 0.0, "noise_relmse": None, "measured_in": "not rendered: the two "
+                "targets are the same plugin with the same parameters"}
+    return preview.measure(c.faithful, c.physical)
+
+
+def summary_line(name: str, record: dict) -> str:
+    """The line ``mi-local convert`` prints per material."""
+    def kind(spec):
+        while spec.get("type") in ("twosided", "mask", "bumpmap", "normalmap"):
+            spec = spec["bsdf"]
+        return spec["type"]
+
+    m = record.get("mapping") or {}
+    how = f" (Ns {m['Ns']:g} -> alpha {m['alpha']:.3g}, {m['rule']})" if "alpha" in m else ""
+    err = record.get("error")
+    errs = ""
+    if err:
+        noise = err.get("noise_relmse")
+        errs = f": relMSE {err['relmse']:.4g}" + (f" (noise {noise:.2g})" if noise is not None
+                                                  else "")
+    un = f", {len(record['unmapped'])} unmapped" if record["unmapped"] else ""
+    return f"{name}: {kind(record['faithful'])} -> {kind(record['physical'])}{how}{errs}{un}"

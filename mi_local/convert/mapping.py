@@ -1,0 +1,324 @@
+"""One MTL material -> a faithful (empirical) and a physical Mitsuba material.
+
+The MTL equations (Wavefront's spec) in terms of a light of intensity I_j:
+
+* illum 1: Kd (N.L_j) I_j;
+* illum 2: Kd (N.L_j) I_j + Ks (N.H_j)^Ns I_j ("Blinn's interpretation of Phong's
+  specular model": the half vector, no normalization, no N.L on the highlight);
+* illum 3, 5 (and 8): a ray-traced mirror weighted by Ks; illum 4, 6, 7, 9: glass
+  of index Ni, the transmitted light filtered by Tf.
+
+Mitsuba's ``eval`` returns f cos(theta_o), and a point light of intensity I at
+distance r gives L = eval * I / r^2. ``lambert`` (k_d / pi) and ``blinnphong``
+with ``normalization="classic"`` (eval = (k_d cos_o + k_s cos_h^p) / pi) are
+therefore the MTL formulas exactly, with I_j = I / (pi r^2): the one convention
+that makes Lambert's k_d an albedo. The faithful targets are these (tested in
+``tests/test_convert.py``).
+
+The physical targets are Mitsuba built-ins only:
+
+* illum 2: the classic lobe equals ``blinnphong`` with ``energy`` normalization,
+  k_s' = Ks 8 / (Ns + 8); that normalized lobe is what the exponent-to-alpha
+  rules map to a microfacet lobe of F = 1. So Kd = 0 gives ``roughconductor``
+  (``material="none"``, specular_reflectance k_s'); Kd > 0 gives
+  ``roughplastic`` with Kd and an index whose normal-incidence Fresnel
+  reflectance is mean(k_s') (F0 = ((n - 1) / (n + 1))^2), its colour in
+  specular_reflectance;
+* the PBR extension (Pr, Pm, ...): ``principled`` on both sides;
+* glass: ``dielectric`` (int_ior Ni, specular_transmittance Tf) on both sides;
+* mirrors: ``conductor`` (``material="none"``, specular_reflectance Ks).
+
+The exponent-to-alpha rules (``--mapping``), where Ns is a half-vector exponent:
+
+* ``fit`` (default): the report's BRDF-space fit of the energy-normalized
+  ``blinnphong`` to Beckmann (``exponent_alpha.json``, made by
+  ``python -m mi_local.convert.fit_table``), log-log interpolated;
+* ``walter``: Walter et al. 2007, Beckmann alpha = sqrt(2 / (Ns + 2));
+* ``blender``: Blender's OBJ importer, roughness = 1 - sqrt(Ns / 1000) (Ns clamped
+  to 0..1000), alpha = roughness^2 (as Blender's Principled BSDF squares it), GGX.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+
+from mi_local.convert import textures
+from mi_local.convert.mtl import Material
+from mi_local.convert.text import Statement, Warn, numbers
+
+RULES = ("fit", "walter", "blender")
+GLASS, MIRROR = (4, 6, 7, 9), (3, 5, 8)
+PBR = ("Pr", "Pm", "Ps", "Pc", "Pcr", "aniso", "anisor")
+PBR_MAPS = ("map_Pr", "map_Pm", "map_Ps", "map_Pc", "map_Pcr", "map_aniso", "map_anisor")
+DEFAULT_KD = 0.8  # Kd absent (Blender's default grey)
+DEFAULT_NS = 1.0  # Ns absent (tinyobjloader's default)
+MIN_ALPHA = 1e-3  # roughness below this is rounded up (alpha 0 is a mirror, refused)
+TABLE = Path(__file__).with_name("exponent_alpha.json")
+
+
+@cache
+def _table() -> dict:
+    return json.loads(TABLE.read_text())
+
+
+def rule_alpha(ns: np.ndarray | float, rule: str) -> tuple[np.ndarray, str]:
+    """(alpha, distribution) of an exponent (or an array of them) under ``rule``."""
+    p = np.maximum(np.asarray(ns, dtype=float), 0.0)
+    if rule == "fit":
+        t = _table()
+        a = np.exp(np.interp(np.log(np.maximum(p, 1e-6)), np.log(t["p"]),
+                             np.log(t["alpha"]["beckmann"])))
+        dist = "beckmann"
+    elif rule == "walter":
+        a, dist = np.sqrt(2.0 / (p + 2.0)), "beckmann"
+    elif rule == "blender":
+        a, dist = (1.0 - np.sqrt(np.clip(p, 0.0, 1000.0) / 1000.0)) ** 2, "ggx"
+    else:
+        raise ValueError(f"unknown mapping {rule!r} (one of {', '.join(RULES)})")
+    return np.clip(a, MIN_ALPHA, 1.0), dist
+
+
+def fresnel_ior(f0: float) -> float:
+    """The index whose normal-incidence Fresnel reflectance is ``f0`` (from air)."""
+    s = math.sqrt(min(max(f0, 1e-4), 0.8))
+    return (1.0 + s) / (1.0 - s)
+
+
+@dataclass
+class Converted:
+    name: str
+    source: list[dict]
+    faithful: dict
+    physical: dict
+    emitter: dict | None = None
+    unmapped: list[dict] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    mapping: dict = field(default_factory=dict)
+
+    def drop(self, stmt: Statement | None, why: str) -> None:
+        entry = {**stmt.record(), "why": why} if stmt is not None else None
+        if entry is not None and entry not in self.unmapped:
+            self.unmapped.append(entry)
+
+
+class _Reader:
+    """A material's values, each read once, with the warnings and unmapped entries."""
+
+    def __init__(self, mat: Material, out: Converted, warn: Warn):
+        self.mat, self.out, self.warn = mat, out, warn
+
+    def rgb(self, key: str, default=None):
+        stmt = self.mat.values.get(key)
+        if stmt is None:
+            return default
+        v = numbers(stmt, (1, 3), self.warn)
+        if v is None:
+            self.out.drop(stmt, "malformed or not finite; the default is used")
+            return default
+        return [v[0]] * 3 if len(v) == 1 else v
+
+    def scalar(self, key: str, default=None, minimum: float | None = 0.0):
+        stmt = self.mat.values.get(key)
+        if stmt is None:
+            return default
+        v = numbers(stmt, 1, self.warn, minimum=minimum)
+        if v is None:
+            self.out.drop(stmt, "malformed or not finite; the default is used")
+            return default
+        return v[0]
+
+
+def _nonzero(rgb) -> bool:
+    return rgb is not None and max(rgb) > 0.0
+
+
+def convert_material(mat: Material, rule: str, bake: textures.Baker, warn: Warn) -> Converted:
+    """The two targets of one material, with what could not be mapped."""
+    out = Converted(mat.name, [s.record() for s in mat.read()], {}, {})
+    r = _Reader(mat, out, warn)
+    v, tex = mat.values, mat.textures
+    for stmt in mat.unknown:
+        out.drop(stmt, "not an MTL statement this converter knows")
+    for stmt, why in mat.ignored:
+        out.drop(stmt, why)
+    kd = r.rgb("Kd", [DEFAULT_KD] * 3)
+    ks = r.rgb("Ks", [0.0] * 3)
+    ns = r.scalar("Ns", DEFAULT_NS)
+    illum = r.scalar("illum", None)
+    if illum is not None and (illum != int(illum) or not 0 <= illum <= 10):
+        warn(f"{v['illum'].at}: illum {illum:g} is not 0..10; read as illum 2")
+        out.drop(v["illum"], "not an illumination model 0..10; read as 2")
+        illum = 2
+    illum = int(illum) if illum is not None else (2 if _nonzero(ks) or "map_Ks" in tex else 1)
+    for key, why in (("Ka", "Mitsuba has no ambient term: light comes from the emitters"),
+                     ("map_Ka", "Mitsuba has no ambient term"),
+                     ("sharpness", "reflection-map sharpness: Mitsuba traces reflections"),
+                     ("refl", "reflection maps: Mitsuba traces reflections instead"),
+                     ("disp", "displacement is not converted (Mitsuba has no displacement)"),
+                     ("decal", "decals are not converted"),
+                     ("map_Ni", "Mitsuba's dielectric takes a scalar index"),
+                     ("map_Tf", "the transmittance filter is taken as a constant")):
+        if key in v or key in tex:
+            out.drop(v.get(key) or tex[key].stmt, why)
+
+    def texture(key: str, **kw) -> dict | None:
+        return bake.spec(tex[key], out, **kw) if key in tex else None
+
+    # diffuse colour: map_Kd multiplies Kd (baked into the texture when Kd != 1)
+    kd_value = kd
+    if "map_Kd" in tex:
+        kd_value = texture("map_Kd", factor=kd if "Kd" in v else None) or kd
+    is_pbr = any(k in v for k in PBR) or any(k in tex for k in PBR_MAPS)
+    if illum == 0:
+        out.drop(v.get("illum"), "illum 0 (colour without lighting) has no Mitsuba "
+                 "counterpart; shaded as illum 1")
+        illum = 1
+    if is_pbr:
+        spec = {"type": "principled", "base_color": kd_value}
+        for key, name, tkey in (("Pr", "roughness", "map_Pr"), ("Pm", "metallic", "map_Pm"),
+                                ("Ps", "sheen", None), ("Pc", "clearcoat", None),
+                                ("aniso", "anisotropic", None)):
+            value = r.scalar(key, None)
+            if value is not None:
+                spec[name] = min(value, 1.0)
+            t = texture(tkey, scalar=True) if tkey and tkey in tex else None
+            if t is not None:
+                spec[name] = t
+        pcr = r.scalar("Pcr", None)
+        if pcr is not None:
+            spec["clearcoat_gloss"] = 1.0 - min(pcr, 1.0)
+        for key in ("anisor", "map_Ps", "map_Pc", "map_Pcr", "map_aniso", "map_anisor"):
+            if key in v or key in tex:
+                out.drop(v.get(key) or tex[key].stmt, "principled has no such parameter "
+                         "(anisotropy rotation, or a texture of a scalar parameter)")
+        for key in ("Ks", "Ns", "map_Ks", "map_Ns"):
+            if key in v or key in tex:
+                out.drop(v.get(key) or tex[key].stmt, "a PBR material: the principled "
+                         "parameters replace the Phong highlight")
+        out.faithful, out.physical = spec, dict(spec)
+        out.notes.append("PBR extension: principled on both sides")
+    elif illum in GLASS:
+        ni = r.scalar("Ni", 1.5, minimum=1.0)
+        tf = r.rgb("Tf", None) or r.rgb("Kt", None)
+        spec = {"type": "dielectric", "int_ior": ni}
+        if tf is not None:
+            spec["specular_transmittance"] = [min(c, 1.0) for c in tf]
+        out.faithful, out.physical = spec, dict(spec)
+        for key in ("Kd", "Ks", "Ns", "map_Kd", "map_Ks", "map_Ns"):
+            if key in v or key in tex:
+                out.drop(v.get(key) or tex[key].stmt, f"glass (illum {illum}): the smooth "
+                         "dielectric has no diffuse or Phong term")
+        out.notes.append(f"illum {illum}: glass, dielectric on both sides")
+    elif illum in MIRROR:
+        ks_value = texture("map_Ks", factor=ks if "Ks" in v else None) or ks
+        spec = {"type": "conductor", "material": "none", "specular_reflectance": ks_value}
+        out.faithful, out.physical = spec, dict(spec)
+        for key in ("Kd", "Ns", "map_Kd", "map_Ns"):
+            if key in v or key in tex:
+                out.drop(v.get(key) or tex[key].stmt, f"a mirror (illum {illum}): the "
+                         "conductor has no diffuse term or highlight")
+        out.notes.append(f"illum {illum}: mirror, conductor on both sides")
+    elif illum == 1 or not (_nonzero(ks) or "map_Ks" in tex):
+        out.faithful = {"type": "lambert", "reflectance": kd_value}
+        out.physical = {"type": "diffuse", "reflectance": kd_value}
+        for key in ("Ks", "Ns", "map_Ks", "map_Ns"):
+            if key in v and illum == 1 and (key != "Ks" or _nonzero(ks)):
+                out.drop(v[key], "illum 1 has no highlight")
+    else:
+        _blinn_phong(mat, out, r, rule, bake, kd, kd_value, ks, ns, illum)
+    _wrap(mat, out, r, bake)
+    ke = r.rgb("Ke", None)
+    radiance = texture("map_Ke", factor=ke) if "map_Ke" in tex else None
+    if radiance is not None or _nonzero(ke):
+        out.emitter = {"type": "area", "radiance": radiance or ke}
+    return out
+
+
+def _blinn_phong(mat, out, r, rule, bake, kd, kd_value, ks, ns, illum) -> None:
+    v, tex = mat.values, mat.textures
+    if illum not in (2,):
+        out.drop(v.get("illum"), f"illum {illum} is read as illum 2 (Blinn-Phong)")
+    ks_value = ks
+    if "map_Ks" in tex:
+        ks_value = bake.spec(tex["map_Ks"], out, factor=ks if "Ks" in v else None) or ks
+    exponent = ns
+    if "map_Ns" in tex:
+        exponent = bake.spec(tex["map_Ns"], out, scalar=True, factor=[ns] * 3) or ns
+    out.faithful = {"type": "blinnphong", "normalization": "classic", "diffuse_reflectance":
+                    kd_value if _nonzero(kd) or "map_Kd" in tex else 0.0,
+                    "specular_reflectance": ks_value, "exponent": exponent}
+    alpha, dist = rule_alpha(ns, rule)
+    scale = 8.0 / (ns + 8.0)
+    ksp = [c * scale for c in ks]
+    out.mapping = {"rule": rule, "Ns": ns, "alpha": float(alpha), "distribution": dist,
+                   "specular_scale": scale}
+    alpha_value = float(alpha)
+    if "map_Ns" in tex and tex["map_Ns"].path is not None:
+        alpha_value = bake.spec(tex["map_Ns"], out, scalar=True, factor=[ns] * 3,
+                                apply=lambda p: rule_alpha(p, rule)[0], quiet=True) or alpha_value
+    if not (_nonzero(kd) or "map_Kd" in tex):
+        spec_ks = ksp
+        if "map_Ks" in tex:
+            spec_ks = bake.spec(tex["map_Ks"], out, factor=ksp, quiet=True) or ksp
+        out.physical = {"type": "roughconductor", "material": "none", "distribution": dist,
+                        "alpha": alpha_value, "specular_reflectance": spec_ks}
+    else:
+        f0 = float(np.mean(ksp))
+        ior = fresnel_ior(f0)
+        out.mapping.update({"F0": f0, "int_ior": ior})
+        out.physical = {"type": "roughplastic", "distribution": dist, "alpha": float(alpha),
+                        "int_ior": ior, "diffuse_reflectance": kd_value}
+        if f0 > 0:
+            out.physical["specular_reflectance"] = [c / f0 for c in ksp]
+        if not isinstance(alpha_value, float):
+            out.drop(tex["map_Ns"].stmt, "roughplastic's alpha is a scalar: the physical "
+                     "side uses Ns (the empirical side keeps the texture)")
+        if "map_Ks" in tex:
+            out.drop(tex["map_Ks"].stmt, "roughplastic's specular strength is its index: "
+                     "the physical side uses Ks (the empirical side keeps the texture)")
+
+
+def _wrap(mat: Material, out: Converted, r: _Reader, bake) -> None:
+    """Opacity (mask), bump and normal maps, and two-sidedness around both targets."""
+    v, tex = mat.values, mat.textures
+    d, tr = r.scalar("d", None), r.scalar("Tr", None)
+    opacity = None
+    if d is not None:
+        opacity = min(d, 1.0)
+        if tr is not None:
+            out.drop(v["Tr"], f"d is given too ({v['d'].at}); d is used, as tinyobjloader does")
+    elif tr is not None:
+        opacity = 1.0 - min(tr, 1.0)
+    if "map_d" in tex:
+        opacity = bake.spec(tex["map_d"], out, scalar=True,
+                            factor=[opacity] * 3 if opacity not in (None, 1.0) else None) or opacity
+    if "map_Tr" in tex:
+        out.drop(tex["map_Tr"].stmt, "use map_d for opacity textures")
+    glass = out.faithful["type"] == "dielectric"
+    for side in ("faithful", "physical"):
+        spec = getattr(out, side)
+        if "bump" in tex or "map_bump" in tex:
+            ref = tex.get("map_bump") or tex["bump"]
+            t = bake.spec(ref, out, scalar=True, quiet=side == "physical")
+            if t is not None:
+                bm = ref.options.get("-bm")
+                spec = {"type": "bumpmap", "texture": t, "bsdf": spec,
+                        **({"scale": float(bm[0])} if bm else {})}
+        if "norm" in tex:
+            t = bake.spec(tex["norm"], out, normal=True, quiet=side == "physical")
+            if t is not None:
+                spec = {"type": "normalmap", "normalmap": t, "bsdf": spec}
+        if not glass:  # OBJ faces seldom agree on a side: shade both, as viewers do
+            spec = {"type": "twosided", "bsdf": spec}
+        if opacity is not None and (not isinstance(opacity, float) or opacity < 1.0):
+            if glass:
+                out.drop(v.get("d") or v.get("Tr"), "glass is not masked: it is transparent")
+            else:
+                spec = {"type": "mask", "opacity": opacity, "bsdf": spec}
+        setattr(out, side, spec)
