@@ -22,7 +22,7 @@ STUDY_LAYERS = {
     "runner": 1, "bench": 2, "figures": 2, "distributed": 2, "report": 3, "cli": 4,
 }
 PLUGIN_PACKAGES = ("mi_local.bsdfs", "mi_local.emitters", "mi_local.integrators")
-CLI_MODULES = ("mi_local.cli", "mi_local.study.cli", "mi_local.stability.cli")
+CLI_MODULES = ("mi_local.cli", "mi_local.study.cli", "mi_local.stability.cli", "mi_local.convert.cli")
 
 
 def module_name(path: Path, root: Path) -> str:
@@ -103,13 +103,19 @@ def layer_violations(graph: dict[str, set[str]]) -> list[str]:
             if under(mod, "mi_local.stability") and under(dep, "mi_local.study") and \
                     study_layer(dep) > 0:
                 bad.append(f"{edge}: the stability package uses only the study's base layer")
+            if under(mod, "mi_local.convert") and not under(mod, *CLI_MODULES) and (
+                    (under(dep, "mi_local.study") and study_layer(dep) > 0)
+                    or under(dep, "mi_local.stability", *PLUGIN_PACKAGES)):
+                bad.append(f"{edge}: the converter uses only core and the study's base layer")
             if under(mod, "mi_local.study") and under(dep, "mi_local.study"):
                 lm, ld = study_layer(mod), study_layer(dep)
                 if ld > lm or (ld == lm and lm > 0):
                     bad.append(f"{edge}: study layers import downwards only")
             core = mod.count(".") == 1 and not under(mod, *PLUGIN_PACKAGES, *CLI_MODULES,
-                                                      "mi_local.study", "mi_local.stability")
-            if core and under(dep, "mi_local.study", "mi_local.stability", *PLUGIN_PACKAGES):
+                                                      "mi_local.study", "mi_local.stability",
+                                                      "mi_local.convert")
+            if core and under(dep, "mi_local.study", "mi_local.stability", "mi_local.convert",
+                              *PLUGIN_PACKAGES):
                 bad.append(f"{edge}: the core modules import no plugin, study or stability")
     return sorted(bad)
 
@@ -151,10 +157,11 @@ def test_the_checks_can_fail():
     """The checker sees a cycle through a lazy import and a layer broken upwards."""
     graph = {"mi_local.study.runner": {"mi_local.study.report"},
              "mi_local.study.report": {"mi_local.study.runner"},
-             "mi_local.bsdfs.phong": {"mi_local.study.scenes"}, "mi_local.study.scenes": set()}
+             "mi_local.bsdfs.phong": {"mi_local.study.scenes"}, "mi_local.study.scenes": set(),
+             "mi_local.convert.mapping": {"mi_local.study.figures"}, "mi_local.study.figures": set()}
     assert find_cycle(graph) == ["mi_local.study.report", "mi_local.study.runner",
                                  "mi_local.study.report"]
-    assert len(layer_violations(graph)) == 2
+    assert len(layer_violations(graph)) == 3
 
 
 def test_lazy_imports_are_seen(tmp_path):

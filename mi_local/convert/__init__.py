@@ -94,11 +94,12 @@ def convert(obj_path: str | Path, out_dir: str | Path, to: str = "physical", rul
     taken: set[str] = set()
     names = {name: writer.safe_name(name, taken) for name in converted}
     targets = {name: (records[name]["target"], c.emitter) for name, c in converted.items()}
-    scene_path, added = writer.write_scene(out_dir, scene, targets, names, spp=spp, res=res)
+    scene_path, added, written = writer.write_scene(out_dir, scene, targets, names, spp=spp,
+                                                    res=res)
     result = {"obj": str(obj_path), "scene": str(scene_path), "to": to, "mapping": rule,
               "light_added": added, "materials": records, "warnings": warnings}
     for name, record in records.items():  # the written scene's (relative) texture paths
-        record["target"] = writer.localize_textures(record["target"], out_dir, {})
+        record["target"], record["emitter"] = written[name]
     write_json(out_dir / "materials.json", result)
     return result
 

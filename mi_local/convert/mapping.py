@@ -17,9 +17,11 @@ that makes Lambert's k_d an albedo. The faithful targets are these (tested in
 
 The physical targets are Mitsuba built-ins only:
 
-* illum 2: the classic lobe equals ``blinnphong`` with ``energy`` normalization,
-  k_s' = Ks 8 / (Ns + 8); that normalized lobe is what the exponent-to-alpha
-  rules map to a microfacet lobe of F = 1. So Kd = 0 gives ``roughconductor``
+* illum 2: the classic lobe, f = Ks cos_h^Ns / (pi cos_o), is ``blinnphong``'s
+  ``energy`` lobe with k_s' = Ks 8 / (Ns + 8) divided by cos_o (equal where
+  cos_o = 1); that normalized lobe is what the exponent-to-alpha rules map to
+  a microfacet lobe of F = 1. The 1 / cos_o that remains (more highlight at
+  grazing view) is part of the measured error. So Kd = 0 gives ``roughconductor``
   (``material="none"``, specular_reflectance k_s'); Kd > 0 gives
   ``roughplastic`` with Kd and an index whose normal-incidence Fresnel
   reflectance is mean(k_s') (F0 = ((n - 1) / (n + 1))^2), its colour in
@@ -50,7 +52,7 @@ import numpy as np
 
 from mi_local.convert import textures
 from mi_local.convert.mtl import Material
-from mi_local.convert.text import Statement, Warn, numbers
+from mi_local.convert.text import Statement, Warn
 
 RULES = ("fit", "walter", "blender")
 GLASS, MIRROR = (4, 6, 7, 9), (3, 5, 8)
@@ -114,23 +116,20 @@ class _Reader:
         self.mat, self.out, self.warn = mat, out, warn
 
     def rgb(self, key: str, default=None):
-        stmt = self.mat.values.get(key)
-        if stmt is None:
-            return default
-        v = numbers(stmt, (1, 3), self.warn)
+        v = self.mat.numbers.get(key)
         if v is None:
-            self.out.drop(stmt, "malformed or not finite; the default is used")
             return default
-        return [v[0]] * 3 if len(v) == 1 else v
+        return [v[0]] * 3 if len(v) == 1 else list(v)
 
-    def scalar(self, key: str, default=None, minimum: float | None = 0.0):
-        stmt = self.mat.values.get(key)
-        if stmt is None:
-            return default
-        v = numbers(stmt, 1, self.warn, minimum=minimum)
+    def scalar(self, key: str, default=None, minimum: float = 0.0):
+        v = self.mat.numbers.get(key)
         if v is None:
-            self.out.drop(stmt, "malformed or not finite; the default is used")
             return default
+        if v[0] < minimum:
+            stmt = self.mat.values[key]
+            self.warn(f"{stmt.at}: {stmt.text}: below {minimum:g}; {minimum:g} is used")
+            self.out.drop(stmt, f"below {minimum:g}; {minimum:g} is used")
+            return minimum
         return v[0]
 
 

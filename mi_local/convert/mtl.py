@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mi_local.convert.text import Statement, Warn, statements
+from mi_local.convert.text import Statement, Warn, numbers, statements
 
 #: statements whose arguments are numbers (count: exact, or (min, max))
 NUMERIC = {"Ka": (1, 3), "Kd": (1, 3), "Ks": (1, 3), "Ke": (1, 3), "Tf": (1, 3), "Kt": (1, 3),
@@ -49,6 +49,7 @@ class Material:
     name: str
     stmt: Statement  # its newmtl
     values: dict[str, Statement] = field(default_factory=dict)
+    numbers: dict[str, list[float]] = field(default_factory=dict)  # checked: finite, >= 0
     textures: dict[str, TextureRef] = field(default_factory=dict)
     unknown: list[Statement] = field(default_factory=list)
     ignored: list[tuple[Statement, str]] = field(default_factory=list)  # (statement, why)
@@ -141,8 +142,13 @@ def read_mtl(path: Path, warn: Warn, materials: dict[str, Material] | None = Non
             else:
                 current.ignored.append((stmt, "names no texture file"))
             continue
+        values = numbers(stmt, NUMERIC[canonical], warn)
+        if values is None:
+            current.ignored.append((stmt, "malformed or not finite; ignored"))
+            continue
         previous = current.values.get(canonical)
         if previous is not None:
             warn(f"{stmt.at}: {keyword} repeats {previous.at}; the later one is used")
         current.values[canonical] = stmt
+        current.numbers[canonical] = values
     return materials

@@ -13,8 +13,8 @@ Experiments, the benchmark and the stability table name a scene file (found by
   named properties, and keeps the others.
 
 Property values: bool, int, float, str, a 3-sequence (``rgb``), :class:`Vector`
-(``vector``), :class:`Transform` (``transform``) or a dict (a nested plugin). :func:`load` accepts a scene file or
-a whole scene as a ``mi.load_dict`` dict.
+(``vector``), :class:`Transform` (``transform``) or a dict (a nested plugin).
+:func:`load` accepts a scene file or a whole scene as a ``mi.load_dict`` dict.
 """
 
 from __future__ import annotations
