@@ -51,3 +51,15 @@ def test_ci_reads_both_commands_as_written():
         marker = README.index(f"<!-- {name} -->")
         expected = README[marker:].split("```bash\n", 1)[1].split("\n", 1)[0]
         assert got == expected and needle in got
+
+
+def test_convert_example_runs(tmp_path):
+    line = next(line for line in re.findall(r"```bash\n(.*?)```", README, re.S)
+                if line.startswith("mi-local convert")).strip()
+    args = [str(ROOT / a) if a.startswith("scenes/") else a for a in line.split()[2:]]
+    proc = subprocess.run([sys.executable, "-m", "mi_local.cli", "convert", *args, "--no-error"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / args[args.index("--out") + 1]
+    assert (out / "scene.xml").is_file() and (out / "materials.json").is_file()
+    assert proc.stdout.splitlines()[0].startswith("plastic: blinnphong -> roughplastic")

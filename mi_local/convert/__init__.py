@@ -130,3 +130,16 @@ def summary_line(name: str, record: dict) -> str:
                                                   else "")
     un = f", {len(record['unmapped'])} unmapped" if record["unmapped"] else ""
     return f"{name}: {kind(record['faithful'])} -> {kind(record['physical'])}{how}{errs}{un}"
+
+
+def scene_digest_of(obj_path: str | Path) -> str:
+    """A digest of an OBJ, its mtllib files and this converter's code and table: a cache
+    key for converted output."""
+    import hashlib
+
+    h = hashlib.sha256(Path(obj_path).read_bytes())
+    folder = Path(__file__).parent
+    for path in sorted(Path(obj_path).parent.glob("*.mtl")) + sorted(folder.glob("*.py")) + [
+            folder / "exponent_alpha.json"]:
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]

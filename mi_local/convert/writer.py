@@ -8,7 +8,7 @@ the least geometry in its face (a room open on one side is looked into; +z where
 all are alike), a ``path`` integrator, and, where no material emits, a light so
 that it is not black: a point light above and beside the camera (about 1.3
 bounding radii from the centre) and a dim constant environment.
-``spp`` and ``res`` are ``<default>`` parameters (``-D spp=256``).
+``spp``, ``res`` and ``max_depth`` are ``<default>`` parameters (``-D spp=256``).
 """
 
 from __future__ import annotations
@@ -105,8 +105,9 @@ def scene_element(meshes: list[tuple[str, dict, dict | None]], lo, hi, *, spp: i
     root = ET.Element("scene", version="3.0.0")
     _add_default(root, "spp", spp)
     _add_default(root, "res", res)
+    _add_default(root, "max_depth", 8)
     integrator = ET.SubElement(root, "integrator", type="path")
-    ET.SubElement(integrator, "integer", name="max_depth", value="8")
+    ET.SubElement(integrator, "integer", name="max_depth", value="$max_depth")
     origin, target, radius = camera(np.asarray(lo), np.asarray(hi), side)
     sensor = ET.SubElement(root, "sensor", type="perspective")
     ET.SubElement(sensor, "float", name="fov", value=repr(FOV))
