@@ -356,3 +356,53 @@ def test_round_trip_of_the_material_preview(tmp_path):
     assert metrics.relmse(img("e", 1), a0) <= 1.5 * noise
     measured = out_e["materials"]["ball"]["error"]["relmse"]
     assert metrics.relmse(img("p", 0), a0) <= 3 * measured + 2 * noise
+
+
+@pytest.mark.parametrize("mtl_text, faithful, physical", [
+    ("Kd 0.5 0.5 0.5\nillum 0\n", "lambert", "diffuse"),
+    ("Kd 0.5 0.5 0.5\nKs 0.5 0.5 0.5\nillum 1\n", "lambert", "diffuse"),
+    ("Kd 0.5 0.5 0.5\nKs 0.5 0.5 0.5\nNs 20\n", "blinnphong", "roughplastic"),
+    ("Kd 0 0 0\nKs 0.5 0.5 0.5\nNs 20\nillum 2\n", "blinnphong", "roughconductor"),
+    ("Ks 0.8 0.8 0.8\nillum 5\n", "conductor", "conductor"),
+    ("Ni 1.7\nillum 4\n", "dielectric", "dielectric"),
+    ("Kd 0.5 0.5 0.5\nKs 0.5 0.5 0.5\nillum 12\n", "blinnphong", "roughplastic"),
+])
+def test_illumination_models(tmp_path, mtl_text, faithful, physical):
+    warnings = []
+    result = convert(quad_scene(tmp_path, f"newmtl m\n{mtl_text}"), tmp_path / "o",
+                     measure=False, warn=warnings.append)
+    m = result["materials"]["m"]
+
+    def inner(spec):
+        while spec["type"] in ("twosided", "mask", "bumpmap", "normalmap"):
+            spec = spec["bsdf"]
+        return spec
+
+    assert (inner(m["faithful"])["type"], inner(m["physical"])["type"]) == (faithful, physical)
+    if "illum 0" in mtl_text or "illum 12" in mtl_text:
+        assert m["unmapped"] and any("illum" in u["statement"] for u in m["unmapped"])
+    if "illum 12" in mtl_text:
+        assert any(w.startswith("s.mtl:4:") for w in warnings)
+    mi.load_file(str(tmp_path / "o" / "scene.xml"), res="8")
+
+
+def test_textured_exponent_becomes_an_alpha_texture(textured, tmp_path):
+    write(textured.parent, "s.mtl", "newmtl m\nKd 0 0 0\nKs 1 1 1\nNs 100\nmap_Ns tex.exr\n")
+    write(textured.parent, "s.obj", f"mtllib s.mtl\n{QUAD}usemtl m\nf 1/1/1 2/2/1 3/3/1\n")
+    out = convert(textured, tmp_path / "o", measure=False, warn=pytest.fail)
+    rc = out["materials"]["m"]["physical"]["bsdf"]
+    assert rc["type"] == "roughconductor" and "_alpha_" in rc["alpha"]["filename"]
+    alpha = np.array(mi.Bitmap(rc["alpha"]["filename"]))
+    ns = 100 * (np.linspace(0, 1, 8 * 8 * 3).reshape(8, 8, 3) @ [0.2126, 0.7152, 0.0722])
+    np.testing.assert_allclose(alpha.reshape(8, 8), mapping.rule_alpha(ns, "fit")[0], rtol=1e-5)
+
+
+def test_emitter_and_opacity_reach_the_scene(tmp_path):
+    path = quad_scene(tmp_path, "newmtl m\nKd 0.2 0.2 0.2\nKe 5 4 3\nTr 0.25\n")
+    result = convert(path, tmp_path / "o", measure=False, warn=pytest.fail)
+    assert not result["light_added"]
+    m = result["materials"]["m"]
+    assert m["emitter"] == {"type": "area", "radiance": [5.0, 4.0, 3.0]}
+    assert m["target"]["type"] == "mask" and m["target"]["opacity"] == 0.75
+    scene = mi.load_file(str(tmp_path / "o" / "scene.xml"), res="8")
+    assert len(scene.emitters()) == 1
