@@ -30,7 +30,7 @@ RULES = (("fit", "the report's fit"), ("walter", "Walter"), ("blender", "Blender
 def converted(to: str, rule: str) -> Path:
     """The converted scene.xml, written once into the render cache's folder."""
     obj = resources.folder("scenes") / SCENE
-    out = default_root().parent / "convert" / f"{scene_digest_of(obj)}_{to}_{rule}"
+    out = default_root() / "convert" / f"{scene_digest_of(obj)}_{to}_{rule}"
     if not (out / "scene.xml").is_file():
         convert(obj, out, to, rule, measure=False, warn=lambda message: None)
     return out / "scene.xml"

@@ -137,6 +137,16 @@ def _nonzero(rgb) -> bool:
     return rgb is not None and max(rgb) > 0.0
 
 
+def _lost(mat: Material, out: Converted, keys, why: str) -> None:
+    """Record the statements among ``keys`` as unmapped, but not a colour that is 0
+    (nothing is lost by dropping Kd 0 0 0)."""
+    for key in keys:
+        if key in mat.textures:
+            out.drop(mat.textures[key].stmt, why)
+        elif key in mat.values and (key not in ("Kd", "Ks") or max(mat.numbers[key]) > 0):
+            out.drop(mat.values[key], why)
+
+
 def convert_material(mat: Material, rule: str, bake: textures.Baker, warn: Warn) -> Converted:
     """The two targets of one material, with what could not be mapped."""
     out = Converted(mat.name, [s.record() for s in mat.read()], {}, {})
@@ -164,6 +174,8 @@ def convert_material(mat: Material, rule: str, bake: textures.Baker, warn: Warn)
                      ("map_Ni", "Mitsuba's dielectric takes a scalar index"),
                      ("map_Tf", "the transmittance filter is taken as a constant")):
         if key in v or key in tex:
+            if key == "Ka" and max(r.rgb("Ka", [0.0])) > 1.0:
+                why += " (Ka above 1: if this material is meant to glow, give it Ke)"
             out.drop(v.get(key) or tex[key].stmt, why)
 
     def texture(key: str, **kw) -> dict | None:
@@ -196,10 +208,8 @@ def convert_material(mat: Material, rule: str, bake: textures.Baker, warn: Warn)
             if key in v or key in tex:
                 out.drop(v.get(key) or tex[key].stmt, "principled has no such parameter "
                          "(anisotropy rotation, or a texture of a scalar parameter)")
-        for key in ("Ks", "Ns", "map_Ks", "map_Ns"):
-            if key in v or key in tex:
-                out.drop(v.get(key) or tex[key].stmt, "a PBR material: the principled "
-                         "parameters replace the Phong highlight")
+        _lost(mat, out, ("Ks", "Ns", "map_Ks", "map_Ns"), "a PBR material: the principled "
+              "parameters replace the Phong highlight")
         out.faithful, out.physical = spec, dict(spec)
         out.notes.append("PBR extension: principled on both sides")
     elif illum in GLASS:
@@ -209,26 +219,21 @@ def convert_material(mat: Material, rule: str, bake: textures.Baker, warn: Warn)
         if tf is not None:
             spec["specular_transmittance"] = [min(c, 1.0) for c in tf]
         out.faithful, out.physical = spec, dict(spec)
-        for key in ("Kd", "Ks", "Ns", "map_Kd", "map_Ks", "map_Ns"):
-            if key in v or key in tex:
-                out.drop(v.get(key) or tex[key].stmt, f"glass (illum {illum}): the smooth "
-                         "dielectric has no diffuse or Phong term")
+        _lost(mat, out, ("Kd", "Ks", "Ns", "map_Kd", "map_Ks", "map_Ns"), f"glass (illum "
+              f"{illum}): the smooth dielectric has no diffuse or Phong term")
         out.notes.append(f"illum {illum}: glass, dielectric on both sides")
     elif illum in MIRROR:
         ks_value = texture("map_Ks", factor=ks if "Ks" in v else None) or ks
         spec = {"type": "conductor", "material": "none", "specular_reflectance": ks_value}
         out.faithful, out.physical = spec, dict(spec)
-        for key in ("Kd", "Ns", "map_Kd", "map_Ns"):
-            if key in v or key in tex:
-                out.drop(v.get(key) or tex[key].stmt, f"a mirror (illum {illum}): the "
-                         "conductor has no diffuse term or highlight")
+        _lost(mat, out, ("Kd", "Ns", "map_Kd", "map_Ns"), f"a mirror (illum {illum}): the "
+              "conductor has no diffuse term or highlight")
         out.notes.append(f"illum {illum}: mirror, conductor on both sides")
     elif illum == 1 or not (_nonzero(ks) or "map_Ks" in tex):
         out.faithful = {"type": "lambert", "reflectance": kd_value}
         out.physical = {"type": "diffuse", "reflectance": kd_value}
-        for key in ("Ks", "Ns", "map_Ks", "map_Ns"):
-            if key in v and illum == 1 and (key != "Ks" or _nonzero(ks)):
-                out.drop(v[key], "illum 1 has no highlight")
+        if illum == 1 and (_nonzero(ks) or "map_Ks" in tex):
+            _lost(mat, out, ("Ks", "Ns", "map_Ks", "map_Ns"), "illum 1 has no highlight")
     else:
         _blinn_phong(mat, out, r, rule, bake, kd, kd_value, ks, ns, illum)
     _wrap(mat, out, r, bake)
@@ -273,8 +278,9 @@ def _blinn_phong(mat, out, r, rule, bake, kd, kd_value, ks, ns, illum) -> None:
         out.mapping.update({"F0": f0, "int_ior": ior})
         out.physical = {"type": "roughplastic", "distribution": dist, "alpha": float(alpha),
                         "int_ior": ior, "diffuse_reflectance": kd_value}
-        if f0 > 0:
-            out.physical["specular_reflectance"] = [c / f0 for c in ksp]
+        tint = [c / f0 for c in ksp] if f0 > 0 else [1.0] * 3
+        if max(abs(c - 1.0) for c in tint) > 1e-9:  # a coloured highlight
+            out.physical["specular_reflectance"] = tint
         if not isinstance(alpha_value, float):
             out.drop(tex["map_Ns"].stmt, "roughplastic's alpha is a scalar: the physical "
                      "side uses Ns (the empirical side keeps the texture)")
