@@ -113,7 +113,7 @@ def cmd_render(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="mi-local", description="Render scenes with the mi_local plugins, "
-                    "run the physical-vs-empirical report, or the stability table.")
+                    "run the physical-vs-empirical report or the stability table, or convert OBJ/MTL scenes.")
     add_debug_flag(parser)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 

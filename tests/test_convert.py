@@ -198,6 +198,8 @@ def test_own_materials_both_ways(textured, tmp_path):
     normal = emp["materials"]["metal"]["target"]["bsdf"]["bsdf"]["normalmap"]
     assert normal["filename"] == "textures/tex.png" and normal["raw"]  # copied as it is
     assert (tmp_path / "e" / "textures" / "tex.png").is_file()
+    again = convert(textured, tmp_path / "e", "empirical", measure=False, warn=pytest.fail)
+    assert again["materials"] == emp["materials"]  # a rerun into the same folder: same names
     assert emp["materials"]["glossy"]["target"]["type"] == "twosided"
     assert emp["materials"]["glossy"]["target"]["bsdf"]["type"] == "bumpmap"
     p = phys["materials"]["glossy"]["target"]["bsdf"]["bsdf"]

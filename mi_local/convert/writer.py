@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 import re
-import shutil
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -53,12 +52,14 @@ def localize_textures(spec, out_dir: Path, copied: dict[str, str]):
                 else:
                     taken = set(copied.values())
                     stem, k, rel = src.stem, 1, f"textures/{src.name}"
-                    while rel in taken or (out_dir / rel).exists():
+                    data = src.read_bytes()
+                    # a file of another content already there (a rerun keeps its own copy)
+                    while rel in taken or ((out_dir / rel).is_file()
+                                           and (out_dir / rel).read_bytes() != data):
                         k += 1
                         rel = f"textures/{stem}_{k}{src.suffix}"
-                    folder.mkdir(parents=True, exist_ok=True)
                     with atomic_path(out_dir / rel) as tmp:
-                        shutil.copyfile(src, tmp)
+                        tmp.write_bytes(data)
                 copied[str(src)] = rel
             spec["filename"] = copied[str(src)]
     return spec
