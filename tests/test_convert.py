@@ -301,8 +301,23 @@ def _sphere_obj(material: str, center, radius, positions, normals, faces, offset
     return lines
 
 
+ROUND_TRIP = {
+    "blinnphong": ("Kd 0.5 0.3 0.2\nKs 0.4 0.4 0.4\nNs 40\nillum 2\n", {"type": "twosided", "bsdf": {
+        "type": "blinnphong", "normalization": "classic", "exponent": 40.0,
+        "diffuse_reflectance": {"type": "rgb", "value": [0.5, 0.3, 0.2]},
+        "specular_reflectance": {"type": "rgb", "value": [0.4] * 3}}}),
+    "glass": ("Ni 1.5\nTf 0.9 0.8 0.7\nillum 7\n", {
+        "type": "dielectric", "int_ior": 1.5,
+        "specular_transmittance": {"type": "rgb", "value": [0.9, 0.8, 0.7]}}),
+    "mirror": ("Ks 0.9 0.9 0.9\nillum 3\n", {"type": "twosided", "bsdf": {
+        "type": "conductor", "material": "none",
+        "specular_reflectance": {"type": "rgb", "value": [0.9] * 3}}}),
+}
+
+
 @pytest.mark.slow
-def test_round_trip_of_the_material_preview(tmp_path):
+@pytest.mark.parametrize("material", sorted(ROUND_TRIP))
+def test_round_trip_of_the_material_preview(tmp_path, material):
     """The preview scene written as OBJ/MTL (mesh spheres, the floor, the light as Ke) and
     converted back renders as the original: within noise (faithful), within the measured
     error (physical)."""
@@ -318,7 +333,8 @@ def test_round_trip_of_the_material_preview(tmp_path):
               f"{2 * len(pos) + 1} {2 * len(pos) + 3}//{2 * len(pos) + 1} {2 * len(pos) + 2}//"
               f"{2 * len(pos) + 1}"]
     write(tmp_path, "s.obj", "\n".join(lines) + "\n")
-    write(tmp_path, "s.mtl", "newmtl ball\nKd 0.5 0.3 0.2\nKs 0.4 0.4 0.4\nNs 40\nillum 2\n"
+    mtl_text, ball = ROUND_TRIP[material]
+    write(tmp_path, "s.mtl", f"newmtl ball\n{mtl_text}"
           "newmtl lamp\nKd 0 0 0\nKe 30 30 30\nillum 1\nnewmtl floor\nKd 0.45 0.45 0.42\n")
 
     out_e = convert(tmp_path / "s.obj", tmp_path / "e", "empirical", warn=pytest.fail)
@@ -334,9 +350,6 @@ def test_round_trip_of_the_material_preview(tmp_path):
     def rgb(v):
         return {"type": "rgb", "value": v}
 
-    ball = {"type": "twosided", "bsdf": {
-        "type": "blinnphong", "normalization": "classic", "exponent": 40.0,
-        "diffuse_reflectance": rgb([0.5, 0.3, 0.2]), "specular_reflectance": rgb([0.4] * 3)}}
     original = mi.load_dict({
         "type": "scene", "integrator": {"type": "path", "max_depth": 8},
         "sensor": {"type": "perspective", "fov": 30.0,
@@ -356,6 +369,9 @@ def test_round_trip_of_the_material_preview(tmp_path):
     a1 = np.asarray(render_once(original, 32, 1), dtype=np.float64)
     noise = metrics.relmse(a1, a0)
     assert metrics.relmse(img("e", 1), a0) <= 1.5 * noise
+    # at the same seed the faithful scene is the original up to the OBJ's 7 decimals (which
+    # a mirror magnifies: its reflection of the lamp's edge moves by the normals' rounding)
+    assert metrics.relmse(img("e", 0), a0) <= (0.5 if material == "mirror" else 0.1) * noise
     measured = out_e["materials"]["ball"]["error"]["relmse"]
     assert metrics.relmse(img("p", 0), a0) <= 3 * measured + 2 * noise
 

@@ -165,7 +165,9 @@ def convert_material(mat: Material, rule: str, bake: textures.Baker, warn: Warn)
         out.drop(v["illum"], "not an illumination model 0..10; read as 2")
         illum = 2
     illum = int(illum) if illum is not None else (2 if _nonzero(ks) or "map_Ks" in tex else 1)
-    for key, why in (("Ka", "Mitsuba has no ambient term: light comes from the emitters"),
+    for key, why in (("Ka", "Mitsuba has no ambient term: light comes from the emitters "
+                      "(mi_local's whitted integrator has one ambient for the whole scene, "
+                      "not one per material)"),
                      ("map_Ka", "Mitsuba has no ambient term"),
                      ("sharpness", "reflection-map sharpness: Mitsuba traces reflections"),
                      ("refl", "reflection maps: Mitsuba traces reflections instead"),
