@@ -163,9 +163,15 @@ def test_tinyobjloader_models_convert(tmp_path):
         spec = tr["materials"][name]["physical"]
         assert spec["type"] == "mask" and spec["opacity"] == 0.75
         assert any(u["statement"] == "Tr 0.5" for u in tr["materials"][name]["unmapped"])
+    opts = convert(DATA / "texture-options-issue-85.obj", tmp_path / "opts", measure=False,
+                   warn=lambda m: None)
+    for name in opts["materials"]:  # the OBJ uses "default" only
+        kinds = {u["statement"].split()[0] for u in opts["materials"][name]["unmapped"]}
+        assert "Kt" in kinds  # a transmission filter on an opaque material: listed, not dropped
+        assert {"map_Kd", "map_Ks", "map_Ns"} <= kinds  # their files are missing
     refl = convert(DATA / "refl.obj", tmp_path / "refl", measure=False, warn=lambda m: None)
     assert any(u["statement"].startswith("refl") for u in refl["materials"]["white"]["unmapped"])
-    for folder in ("cb", "pbr", "tr", "refl"):
+    for folder in ("cb", "pbr", "tr", "opts", "refl"):
         mi.load_file(str(tmp_path / folder / "scene.xml"), res="8")
 
 

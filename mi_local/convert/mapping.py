@@ -103,6 +103,12 @@ class Converted:
     notes: list[str] = field(default_factory=list)
     mapping: dict = field(default_factory=dict)
 
+    def faithful_kind(self) -> str:
+        spec = self.faithful
+        while spec.get("type") in ("twosided", "mask", "bumpmap", "normalmap"):
+            spec = spec["bsdf"]
+        return spec.get("type", "")
+
     def drop(self, stmt: Statement | None, why: str) -> None:
         entry = {**stmt.record(), "why": why} if stmt is not None else None
         if entry is not None and entry not in self.unmapped:
@@ -239,11 +245,37 @@ def convert_material(mat: Material, rule: str, bake: textures.Baker, warn: Warn)
     else:
         _blinn_phong(mat, out, r, rule, bake, kd, kd_value, ks, ns, illum)
     _wrap(mat, out, r, bake)
+    _unused(mat, out, illum, is_pbr)
     ke = r.rgb("Ke", None)
     radiance = texture("map_Ke", factor=ke) if "map_Ke" in tex else None
     if radiance is not None or _nonzero(ke):
         out.emitter = {"type": "area", "radiance": radiance or ke}
     return out
+
+
+#: what each family reads besides the statements every material reads (USED)
+USED = {"illum", "Ke", "map_Ke", "d", "Tr", "map_d", "bump", "map_bump", "norm"}
+READS = {"pbr": {"Kd", "map_Kd", *PBR, "map_Pr", "map_Pm"}, "glass": {"Ni", "Tf", "Kt"},
+         "mirror": {"Ks", "map_Ks"}, "diffuse": {"Kd", "map_Kd"},
+         "blinnphong": {"Kd", "Ks", "Ns", "map_Kd", "map_Ks", "map_Ns"}}
+
+
+def _unused(mat: Material, out: Converted, illum: int, is_pbr: bool) -> None:
+    """The safety net: a statement that the material's family does not read is listed
+    in ``unmapped`` (unless it already is, or carries nothing: a colour of 0, or Ns
+    without a highlight)."""
+    family = ("pbr" if is_pbr else "glass" if illum in GLASS else "mirror" if illum in MIRROR
+              else "diffuse" if out.faithful_kind() == "lambert" else "blinnphong")
+    listed = {u["at"] for u in out.unmapped}
+    no_highlight = family == "diffuse"
+    for key, stmt in [*mat.values.items(), *((k, t.stmt) for k, t in mat.textures.items())]:
+        if key in USED or key in READS[family] or stmt.at in listed:
+            continue
+        if key in ("Kd", "Ks", "Tf", "Kt") and not max(mat.numbers.get(key, [1.0])) > 0:
+            continue
+        if key == "Ns" and no_highlight:
+            continue
+        out.drop(stmt, f"not read by this material's model ({family}, illum {illum})")
 
 
 def _blinn_phong(mat, out, r, rule, bake, kd, kd_value, ks, ns, illum) -> None:
