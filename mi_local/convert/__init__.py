@@ -126,8 +126,9 @@ def summary_line(name: str, record: dict) -> str:
     errs = ""
     if err:
         noise = err.get("noise_relmse")
-        errs = f": relMSE {err['relmse']:.4g}" + (f" (noise {noise:.2g})" if noise is not None
-                                                  else "")
+        errs = f": relMSE {err['relmse']:.4g}"
+        if noise is not None:
+            errs += f" (noise {noise:.2g}{', within noise' if err.get('within_noise') else ''})"
     un = f", {len(record['unmapped'])} unmapped" if record["unmapped"] else ""
     return f"{name}: {kind(record['faithful'])} -> {kind(record['physical'])}{how}{errs}{un}"
 

@@ -29,6 +29,7 @@ def measure(faithful: dict, physical: dict, res: int = RES, spp: int = SPP) -> d
     """{"relmse": physical vs faithful, "noise_relmse": faithful seed 0 vs seed 1, ...}."""
     a, noise = _render(faithful, (0, 1), res, spp)
     (b,) = _render(physical, (0,), res, spp)
-    return {"relmse": metrics.relmse(b, a), "noise_relmse": metrics.relmse(noise, a),
+    error, floor = metrics.relmse(b, a), metrics.relmse(noise, a)
+    return {"relmse": error, "noise_relmse": floor, "within_noise": bool(error <= floor),
             "measured_in": f"preview render ({SCENE}, {res}x{res}, {spp} spp, path)",
             "mean_ratio": float(b.mean() / max(a.mean(), 1e-12))}
