@@ -10,6 +10,7 @@ import json
 import math
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import mitsuba as mi
@@ -430,3 +431,17 @@ def test_emitter_and_opacity_reach_the_scene(tmp_path):
     assert m["target"]["type"] == "mask" and m["target"]["opacity"] == 0.75
     scene = mi.load_file(str(tmp_path / "o" / "scene.xml"), res="8")
     assert len(scene.emitters()) == 1
+
+
+def test_scene_editor_transform_in_xml_and_dict(textured):
+    t = scenes.Transform([("scale", (2, 3, 1)), ("translate", (0.5, -2.25, 0))])
+    spec = {"type": "bitmap", "filename": str(textured.parent / "tex.exr"), "to_uv": t}
+    from_dict = mi.traverse(mi.load_dict(scenes.plugin_dict(spec)))["to_uv"]
+    el = ET.tostring(scenes.plugin_element({**spec, "_tag": "texture"}, name="reflectance"),
+                     "unicode")
+    scene = mi.load_string(f'<scene version="3.0.0"><bsdf type="diffuse">{el}</bsdf></scene>')
+    from_xml = [v for k, v in mi.traverse(scene).items() if k.endswith("to_uv")][0]
+    expect = np.array([[2, 0, 0.5], [0, 3, -2.25], [0, 0, 1]])
+    for m in (from_dict, from_xml):
+        np.testing.assert_allclose(np.array(m.matrix, dtype=float).reshape(3, 3), expect,
+                                   atol=1e-6)
