@@ -23,7 +23,8 @@ STUDY_LAYERS = {
     "runner": 1, "bench": 2, "figures": 2, "distributed": 2, "report": 3, "cli": 4,
 }
 PLUGIN_PACKAGES = ("mi_local.bsdfs", "mi_local.emitters", "mi_local.integrators")
-CLI_MODULES = ("mi_local.cli", "mi_local.study.cli", "mi_local.stability.cli")
+CLI_MODULES = ("mi_local.cli", "mi_local.study.cli", "mi_local.stability.cli",
+               "mi_local.convert.cli")
 
 
 #: the folders of the tree and the module names they hold (experiments/ and benchmarks/
@@ -147,7 +148,7 @@ def under(name: str, *packages: str) -> bool:
 #: what a declaration may import from the package: module -> the names it may take from
 #: it (None: any public name); the study's base layer and its own folder are allowed too
 DECLARATION_IMPORTS = {
-    "mi_local.experiments": {"mi_local.stability": None,
+    "mi_local.experiments": {"mi_local.stability": None, "mi_local.convert": None,
                              "mi_local.study.cli": {"experiment_main"}},
     "mi_local.benchmarks": {"mi_local.study.bench": {"bench_main", "cluster_bench_main"}},
 }
@@ -174,6 +175,10 @@ def layer_violations(graph: dict[str, set[str]]) -> list[str]:
             if under(mod, "mi_local.stability") and under(dep, "mi_local.study") and \
                     study_layer(dep) > 0:
                 bad.append(f"{edge}: the stability package uses only the study's base layer")
+            if under(mod, "mi_local.convert") and not under(mod, *CLI_MODULES) and (
+                    (under(dep, "mi_local.study") and study_layer(dep) > 0)
+                    or under(dep, "mi_local.stability", *PLUGIN_PACKAGES)):
+                bad.append(f"{edge}: the converter uses only core and the study's base layer")
             if under(mod, "mi_local.study") and not under(mod, *CLI_MODULES) and \
                     under(dep, *PLUGIN_PACKAGES, "mi_local.stability"):
                 bad.append(f"{edge}: the study reaches plugins through Mitsuba scenes only")
@@ -182,9 +187,10 @@ def layer_violations(graph: dict[str, set[str]]) -> list[str]:
                 if ld > lm or (ld == lm and lm > 0):
                     bad.append(f"{edge}: study layers import downwards only")
             core = mod.count(".") == 1 and not under(mod, *PLUGIN_PACKAGES, *CLI_MODULES,
-                                                      "mi_local.study", "mi_local.stability")
-            if core and under(dep, "mi_local.study", "mi_local.stability", *PLUGIN_PACKAGES,
-                              "mi_local.experiments", "mi_local.benchmarks") and \
+                                                      "mi_local.study", "mi_local.stability",
+                                                      "mi_local.convert")
+            if core and under(dep, "mi_local.study", "mi_local.stability", "mi_local.convert",
+                              *PLUGIN_PACKAGES, "mi_local.experiments", "mi_local.benchmarks") and \
                     dep not in DYNAMIC_ALLOWED.get(mod, ()):
                 bad.append(f"{edge}: the core modules import no plugin, study or stability")
             if under(dep, *DASK_MODULES) and not under(mod, *DASK_USERS, *DASK_MODULES):
@@ -331,10 +337,11 @@ def test_the_checks_can_fail(tmp_path):
     graph = {"mi_local.study.runner": {"mi_local.study.report"},
              "mi_local.study.report": {"mi_local.study.runner"},
              "mi_local.bsdfs.phong": {"mi_local.study.scenes"},
-             "mi_local.study.scenes": {"mi_local.bsdfs.phong"}}
+             "mi_local.study.scenes": {"mi_local.bsdfs.phong"},
+             "mi_local.convert.mapping": {"mi_local.study.figures"}, "mi_local.study.figures": set()}
     assert find_cycle(graph) == ["mi_local.bsdfs.phong", "mi_local.study.scenes",
                                  "mi_local.bsdfs.phong"]
-    assert len(layer_violations(graph)) == 3
+    assert len(layer_violations(graph)) == 4
     assert private_violations({"mi_local.stability.checks": {"mi_local.bsdfs._glossy"},
                                "mi_local.bsdfs.phong": {"mi_local.bsdfs._glossy"},
                                "tests.test_x": {"mi_local.bsdfs._glossy"}}) == [
