@@ -30,6 +30,8 @@ def spec(budget: Budget) -> Experiment:
     return Experiment(
         name="absorbing_glass",
         title="Absorbing glass: absorbingdielectric against dielectric + homogeneous medium",
+        question=("Does Beer-Lambert absorption inside the BSDF give the image of a dielectric "
+                  "with an absorbing homogeneous medium, and at what speed?"),
         groups=[Group("absorbing", "absorbingdielectric (path) vs dielectric + homogeneous "
                       "(volpath)", pairs, sweep="scale")],
     )

@@ -21,6 +21,8 @@ def spec(budget: Budget) -> Experiment:
                 Setup("path + constant env", scene="whitted_path.xml"))
     return Experiment(
         name="ambient_vs_global", title="Ambient term (whitted) against path tracing",
+        question=("How far is Whitted's ambient term from global illumination, and when does the "
+                  "path tracer's noise fall below that bias?"),
         groups=[Group("whitted", "whitted (ambient 0.1) vs path with a constant environment",
                       [pair])],
     )

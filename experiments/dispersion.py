@@ -31,6 +31,8 @@ def spec(budget: Budget) -> Experiment:
     return Experiment(
         name="dispersion",
         title="Dispersion: a prism's spectrum with hero wavelengths",
+        question=("Does the prism throw each wavelength where its glass's index sends it, and "
+                  "what does the hero-wavelength collapse cost?"),
         tables=[
             Table("deviation", "Deviation of three bands: measured on the image vs analytic",
                   prism.deviation_table,

@@ -5,7 +5,8 @@ be fitted to a physical render in image space: ``mi.ad.Adam`` on the squared
 image difference, ``prb``, a sphere under a ``point`` light and a dim
 ``constant`` environment. For each physical reference (``roughconductor`` and
 ``roughplastic``, Beckmann and GGX, at several alphas) ``phong``'s (exponent,
-k_s, k_d) start from Walter's mapping p = 2 / alpha^2 - 2 and descend (the
+k_s, k_d) start from phong's own Walter mapping p = (2 / alpha^2 - 2) / 4 (a
+mirror-direction lobe: alpha = sqrt(2 / (4p + 2))) and descend (the
 exponent through log p); the table gives the fitted exponent beside Walter's and
 beside the BRDF-space fit of the mapping experiment (phong against the
 ``roughconductor`` lobe, inverted at the target's alpha), and the loss from
@@ -23,6 +24,7 @@ from __future__ import annotations
 import math
 import sys
 
+from mi_local.study import brdf
 from mi_local.study.cli import experiment_main
 from mi_local.study.spec import Budget, Experiment, Table
 
@@ -137,7 +139,7 @@ def _forward_fits(budget: Budget, s: dict, log) -> tuple[list, list]:
     for kind, dist in s["targets"]:
         for alpha in s["alphas"]:
             target = _render(_scene(_physical(kind, dist, alpha), s["res"]), s["ref_spp"], 1)
-            walter = 2.0 / alpha**2 - 2.0
+            walter = float(brdf.walter_exponent("phong", alpha))  # phong's own mapping
             conductor = kind == "roughconductor"
             start = {"exponent": walter, "specular_reflectance": 1.0 if conductor else 0.1,
                      "diffuse_reflectance": 0.0 if conductor else 0.5}
@@ -172,14 +174,14 @@ def _forward_fits(budget: Budget, s: dict, log) -> tuple[list, list]:
 
 
 def _reverse_fit(s: dict, log) -> tuple[list, dict]:
-    """roughconductor's alpha (from Walter's) onto a phong render at p = 100."""
+    """roughconductor's alpha (from phong's own Walter mapping) onto a phong render at p = 100."""
     import drjit as dr
     import mitsuba as mi
 
     p = 100.0
     target = _render(_scene({"type": "phong", "exponent": p, "diffuse_reflectance": 0.0,
                              "specular_reflectance": 1.0}, s["res"]), s["ref_spp"], 1)
-    walter = math.sqrt(2.0 / (p + 2.0))
+    walter = float(brdf.walter_alpha("phong", p))  # phong's own mapping, sqrt(2 / (4p + 2))
     scene = _scene(_physical("roughconductor", "beckmann", walter), s["res"])
     key = "sphere.bsdf.alpha.value"
     initial = _final_loss(scene, target, s["ref_spp"])
@@ -214,8 +216,8 @@ def _texture_fit(s: dict, log) -> tuple[list, dict, dict]:
     lights = _ring_lights(8)
     target = _render(_scene(_physical("roughconductor", "beckmann", bitmap(true_alpha)),
                             res, lights), s["ref_spp"], 1)
-    walter = (2.0 / true_alpha**2 - 2.0).astype(np.float64)
-    start = float(2.0 / true_alpha.mean() ** 2 - 2.0)
+    walter = brdf.walter_exponent("phong", true_alpha.astype(np.float64))
+    start = float(brdf.walter_exponent("phong", float(true_alpha.mean())))
     scene = _scene({"type": "phong", "exponent": bitmap(np.full((n, n), start, np.float32)),
                     "diffuse_reflectance": 0.0, "specular_reflectance": 1.0}, res, lights)
     key = "sphere.bsdf.exponent.data"
@@ -293,6 +295,8 @@ def spec(budget: Budget) -> Experiment:
     return Experiment(
         name="fit_by_gradient",
         title="Fitting the empirical models by gradient descent",
+        question=("Does gradient descent in image space recover the exponent that the model's own "
+                  "mapping predicts for a microfacet target?"),
         tables=[Table("fits", "Image-space fits (mi.ad.Adam, prb) from Walter's mapping",
                       fit_table,
                       note="Loss: mean squared difference to the physical render (its "

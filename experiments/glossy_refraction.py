@@ -6,7 +6,9 @@ Beer-Lambert absorption inside) against ``roughdielectric`` (Beckmann) with the
 same absorbing interior as a ``homogeneous`` medium under ``volpath``
 (scenes/glass_glossy_ref.xml). At every exponent p the Beckmann alpha is the
 one fitted to ``glossydielectric`` in BSDF space (both lobes: reflected and
-refracted directions, table below); Walter's alpha = sqrt(2 / (p + 2)) and the
+refracted directions, table below); the model's own Walter mapping (the
+refracted lobe's half-vector equivalent, q = p (eta - 1)^2 (eta^2 + 1) /
+(2 eta^2), alpha = sqrt(2 / (q + 2)): see ``glossydielectric``) and the
 image-space fit are measured beside it. The exponent and alpha are swept in
 place.
 """
@@ -33,6 +35,8 @@ def spec(budget: Budget) -> Experiment:
     return Experiment(
         name="glossy_refraction",
         title="Glossy refraction: glossydielectric against roughdielectric",
+        question=("Does a cos^p lobe around the refracted direction (glossydielectric) "
+                  "render like a rough dielectric at its mapped roughness?"),
         groups=[Group("glossy", "glossydielectric vs roughdielectric (fitted alpha)", pairs,
                       sweep="p")],
         mapping=MappingFit(("glossydielectric",), ("beckmann",), int_ior=INT_IOR),

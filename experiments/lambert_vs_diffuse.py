@@ -25,6 +25,7 @@ def spec(budget: Budget) -> Experiment:
     return Experiment(
         name="lambert_vs_diffuse",
         title="Lambert against Mitsuba's diffuse (sanity check)",
+        question="Do lambert and Mitsuba's diffuse give the same pixels at equal seeds?",
         # the timing machinery's own check: more seeds than the budget's, for a tight ratio
         groups=[Group("lambert", "lambert vs diffuse, material_preview.xml under path",
                       [pair], seeds=8)],

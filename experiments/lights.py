@@ -27,6 +27,8 @@ def spec(budget: Budget) -> Experiment:
                 Setup("spot (path)", scene="spot_ref.xml"))
     return Experiment(
         name="lights", title="Lights: d3dspot against spot; attenuation against inverse square",
+        question=("How far are Direct3D's spotlight and attenuation settings from Mitsuba's spot "
+                  "and the inverse-square law?"),
         groups=[
             Group("spot", "d3dspot (theta 30, phi 60, falloff 1) vs spot", [pair]),
             Group("attenuation", "d3dpoint attenuation (k0, k1, k2) vs point (inverse square)",

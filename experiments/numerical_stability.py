@@ -46,6 +46,8 @@ def spec(budget: Budget) -> Experiment:
     return Experiment(
         name="numerical_stability",
         title="Numerical stability: extreme settings against their limits",
+        question=("Do the plugins stay finite and correct at extreme settings, and render like "
+                  "their limits?"),
         groups=[Group("limits", "extreme settings vs their limits, material_preview.xml "
                       "under path", pairs)],
         tables=[Table("stability", "The stability table: one row per case and plugin",

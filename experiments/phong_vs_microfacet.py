@@ -6,9 +6,13 @@ Both normalizations of each empirical model (``energy``: Lafortune-Willems /
 (k_d the plastic's diffuse colour, k_s = 0.04, the Fresnel reflectance of the
 ior 1.49 coat at normal incidence), each with the Beckmann and the GGX
 distribution. At every exponent p the microfacet alpha is the one fitted to
-that model in BRDF space (table below), so the gap left is the lobe's shape,
-not a poor mapping. The sweep sets ``exponent`` and ``alpha`` in place on
-loaded scenes: one kernel per model, no recompilation along the sweep.
+that model in BRDF space over a grid of directions (table below); each
+model's own Walter mapping (sqrt(2/(p+2)) for Blinn-Phong's half-vector lobe,
+sqrt(2/(4p+2)) for Phong's mirror-direction lobe), a fit weighted by the
+direction pairs this scene's image sees, and an image-space fit are measured
+beside it, so the gap left is the lobe's shape, not a poor mapping. The
+sweep sets ``exponent`` and ``alpha`` in place on loaded scenes: one kernel
+per model, no recompilation along the sweep.
 """
 
 from __future__ import annotations
@@ -105,22 +109,31 @@ def spec(budget: Budget) -> Experiment:
             p = 100.0
             from mi_local.study.brdf import empirical_dict, microfacet_dict, walter_alpha
 
-            panels.append((f"{model} p={p:g} vs roughconductor {dist}, Walter alpha",
-                           empirical_dict(model, p), microfacet_dict(dist,
-                                                                     float(walter_alpha(p)))))
+            alpha = float(walter_alpha(model, p))  # the model's own mapping
+            panels.append((f"{model} p={p:g} vs roughconductor {dist}, Walter alpha {alpha:.3g}",
+                           empirical_dict(model, p), microfacet_dict(dist, alpha)))
     return Experiment(
         name="phong_vs_microfacet",
         title="Phong and Blinn-Phong against microfacet BRDFs",
+        question=("Do half-vector lobes (Blinn-Phong) match microfacet models better than "
+                  "mirror-direction lobes (Phong) at their own mapped roughness (Ngan, "
+                  "Durand & Matusik 2005), and what separates the classic normalizations "
+                  "from them?"),
         groups=groups,
         brdf=[BRDFPlots("lobes", "BRDF space: energy-normalized lobes (k_s = 1) at p = 100 "
-                        "against F = 1 roughconductor with Walter's alpha", panels)],
-        mapping=MappingFit(MODELS, DISTRIBUTIONS),
+                        "against F = 1 roughconductor with each model's own Walter alpha", panels)],
+        mapping=MappingFit(MODELS, DISTRIBUTIONS, image_weighted=True),
         tables=[Table("normalization_albedo", "Directional albedo of the normalizations (k_s = 1)",
                       normalization_albedo, note=(
                           "Blinn-Phong's (p+8)/(8 pi) overshoots 1 at normal incidence by up to "
                           "7.5 % near p = 8.8; Giesen's exact factor (normalization=exact) and "
-                          "Phong's (p+2)/(2 pi) give exactly 1 there. At oblique incidence every "
-                          "lobe loses the part under the horizon."))],
+                          "Phong's (p+2)/(2 pi) give exactly 1 there. Every normalization is exact "
+                          "at normal incidence only: at oblique incidence the albedo falls as "
+                          "cos theta_i for Phong (its lobe keeps its shape around the mirror "
+                          "direction, where cos theta_o ~ cos theta_i) and about as "
+                          "cos^2 theta_i for Blinn-Phong (the half-vector lobe also shrinks "
+                          "in solid angle by 4 h.wi); at p = 1000 and 80 deg almost nothing "
+                          "lies under the horizon."))],
     )
 
 

@@ -51,6 +51,8 @@ def spec(budget: Budget) -> Experiment:
     return Experiment(
         name="sampling_efficiency",
         title="Sampling efficiency: lobe, cosine and light sampling",
+        question=("Which sampling strategy reaches a given error first for glossy lobes, and by "
+                  "how much?"),
         groups=groups,
     )
 

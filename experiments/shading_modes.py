@@ -27,6 +27,8 @@ def spec(budget: Budget) -> Experiment:
                             sweep="triangles"))
     return Experiment(
         name="shading_modes", title="Shading modes against tessellation level",
+        question=("How close do flat, Gouraud and Phong shading of a coarse sphere come to a "
+                  "finely tessellated one?"),
         groups=groups,
     )
 

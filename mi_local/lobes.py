@@ -234,3 +234,13 @@ def beer_lambert(sigma, distance):
     tau = sigma * distance
     tau = dr.select((sigma == 0) | (distance == 0), 0.0, tau)
     return dr.exp(-tau)
+
+
+def walter_alpha(q):
+    """Walter et al. 2007's Beckmann alpha = sqrt(2 / (q + 2)) for a lobe cos^q(theta_h)
+    of the half vector (Python floats or numpy arrays: a construction-time fact, not a
+    kernel). A lobe around another axis first gives its equivalent half-vector exponent
+    q (each model's ``half_vector_exponent``)."""
+    import numpy as np
+
+    return np.sqrt(2.0 / (np.asarray(q, dtype=float) + 2.0))

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
 from mi_local import lobes
 from mi_local.params import (
@@ -49,6 +50,21 @@ class GlossyReflectionModel(BSDFPlugin):
     ENERGY_B = 2.0
     #: the ``normalization`` values a model accepts; all but "classic" conserve energy
     NORMALIZATIONS = NORMALIZATIONS
+    #: the exponent of the half-vector lobe cos^q(theta_h) as wide (small angles, normal
+    #: incidence) as this model's lobe of exponent p, per unit p: q = HALF_VECTOR_SCALE p
+    HALF_VECTOR_SCALE = 1.0
+
+    @classmethod
+    def half_vector_exponent(cls, p, eta=None):
+        """q of the half-vector lobe cos^q(theta_h) equivalent to exponent ``p``
+        (``eta``: unused by reflection models, accepted for a uniform interface)."""
+        return cls.HALF_VECTOR_SCALE * np.asarray(p, dtype=float)
+
+    @classmethod
+    def walter_alpha(cls, p, eta=None):
+        """This model's own Walter mapping: Beckmann alpha = sqrt(2 / (q + 2)) at
+        q = :meth:`half_vector_exponent` (p)."""
+        return lobes.walter_alpha(cls.half_vector_exponent(p, eta))
 
     def __init__(self, props: mi.Properties):
         name = self.NAME

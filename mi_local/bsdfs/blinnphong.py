@@ -55,6 +55,14 @@ direction v_inf (``viewer="infinite"``); cos_h = max(0, h.z).
      - ``lobe``: sample h from cos^p(theta_h) and reflect; ``cosine``: cosine
        hemisphere only
 
+Every normalization is exact (or nearly) at normal incidence only: at
+oblique incidence the wo lobe of a fixed half-vector lobe covers the solid
+angle 4 (wi.h) ~ 4 cos(theta_i) times its h lobe's and is weighted by
+cos_o ~ cos(theta_i), so the albedo falls about as cos^2(theta_i) (p = 1000,
+``exact``, 80 deg: 0.0321; cos^2 80 deg = 0.0302), not because the lobe
+crosses the horizon. Roughness mapping (``BlinnPhong.walter_alpha``): Walter
+et al. 2007's alpha = sqrt(2 / (p + 2)) itself, a half-vector lobe.
+
 Sampling draws h from the normalized cos^p(theta_h) density and reflects the
 view direction about it, pdf_wo = pdf_h / (4 |wo.h|), in a mixture with the
 cosine hemisphere. The one-sided rule uses the true wi in both viewer modes.

@@ -90,8 +90,19 @@ the delta case of ``absorbingdielectric``.
 
 Components: GlossyReflection and GlossyTransmission (both FrontSide |
 BackSide; transmission NonSymmetric). The physical counterpart is
-``roughdielectric`` with Beckmann alpha = sqrt(2 / (p + 2)) (scenes
-glass_glossy*.xml); the two are not equal: the cos^p lobe around t is
+``roughdielectric`` (scenes glass_glossy*.xml), with this model's own Walter
+mapping (``GlossyDielectric.walter_alpha(p, eta)``). The mapping follows the
+transmitted lobe, which carries T ~ 96 % of the light. A facet tilted by
+theta_m (Walter et al. 2007's generalised half vector h_t = -(eta_i wi +
+eta_o wo)) turns the refracted ray by delta ~ k theta_m, k = (eta - 1) / eta
+entering the glass and k = eta - 1 leaving it (small angles, normal
+incidence), so cos^p(delta) ~ cos^(p k^2)(theta_m): the half-vector exponent
+is q = p k^2 at one crossing. A ray through glass crosses both ways; matching
+the two crossings' mean angular variance gives
+q = p (k_in^2 + k_out^2) / 2 = p (eta - 1)^2 (eta^2 + 1) / (2 eta^2)
+(0.18 p for eta = 1.5) and alpha = sqrt(2 / (q + 2)), about 2.4x the
+Blinn-Phong sqrt(2 / (p + 2)). (The reflected lobe alone, around the mirror
+direction, would be q = 4p, as ``phong``'s.) The two models are not equal: the cos^p lobe around t is
 symmetric while a microfacet transmission lobe is not, and the cut lobes lose
 energy at grazing angles. The limits of the absorption are those of
 ``absorbingdielectric``.
@@ -109,6 +120,7 @@ from __future__ import annotations
 
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
 from mi_local import lobes
 from mi_local.bsdfs._dielectric_common import DielectricInterface, spectrum_of
@@ -136,6 +148,26 @@ def _density(axis, w, p):
 
 class GlossyDielectric(DielectricInterface):
     NAME = "glossydielectric"
+
+    @staticmethod
+    def crossing_scales(eta) -> tuple:
+        """k = d(delta) / d(theta_m) of the refracted lobe at normal incidence: entering
+        the glass ((eta - 1) / eta) and leaving it (eta - 1)."""
+        eta = np.asarray(eta, dtype=float)
+        return (eta - 1.0) / eta, eta - 1.0
+
+    @classmethod
+    def half_vector_exponent(cls, p, eta=None):
+        """q = p (k_in^2 + k_out^2) / 2 (see the module docstring); ``eta`` = int / ext."""
+        if eta is None:
+            raise ValueError("glossydielectric: its roughness mapping needs eta")
+        k_in, k_out = cls.crossing_scales(eta)
+        return np.asarray(p, dtype=float) * 0.5 * (k_in**2 + k_out**2)
+
+    @classmethod
+    def walter_alpha(cls, p, eta=None):
+        """This model's own Walter mapping: alpha = sqrt(2 / (q + 2)), q as above."""
+        return lobes.walter_alpha(cls.half_vector_exponent(p, eta))
 
     def __init__(self, props: mi.Properties):
         super().__init__(props)

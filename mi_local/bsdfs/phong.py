@@ -11,8 +11,10 @@ Two normalizations:
   (no ``exact`` variant is needed, unlike ``blinnphong``): at normal incidence
   the mirror direction is n itself, so cos_a = cos_o and the cosine-weighted
   lobe integrates in closed form, 2 pi * integral of cos^(p+1) sin = 2 pi / (p + 2);
-  the albedo is exactly k_s there, and below it at oblique incidence, where
-  part of the lobe falls under the horizon.
+  the albedo is exactly k_s there, and below it at oblique incidence: the
+  lobe cos_a^p is the same around every mirror direction, but its cos_o
+  weight there is about cos_i, so the albedo falls as cos(theta_i) (p = 1000
+  at 80 deg: 0.1736 = cos 80 deg; almost nothing lies under the horizon).
 * ``classic``: the lecture's equation taken literally,
   eval = f cos_o = (k_d cos_o + k_s cos_a^p) / pi, so that under a
   ``directional`` light of irradiance E = pi L the radiance is exactly
@@ -52,6 +54,12 @@ Two normalizations:
      - ``lobe``: importance-sample the cos^p lobe around r; ``cosine``:
        cosine-weighted hemisphere only (to measure what lobe sampling buys)
 
+Roughness mapping (``Phong.walter_alpha``): the lobe is around the mirror
+direction, so its half-vector equivalent is cos^(4p)(theta_h) (at normal
+incidence the mirror angle is 2 theta_h; Fisher & Woo 1994) and Walter's
+Beckmann alpha is sqrt(2 / (4p + 2)), not the sqrt(2 / (p + 2)) of a
+Blinn-Phong exponent.
+
 Sampling is a mixture of the cosine hemisphere and the lobe (see
 :mod:`mi_local.bsdfs._glossy`); ``pdf`` returns the mixture's density. The lobe
 stays exact up to p ~ 1e12 (see :mod:`mi_local.lobes`). One-sided.
@@ -75,6 +83,9 @@ class Phong(GlossyReflectionModel):
     NAME = "phong"
     ENERGY_A = 2.0
     ENERGY_B = 2.0
+    #: at normal incidence the angle to the mirror direction is twice theta_h:
+    #: cos^p(2 theta_h) ~ cos^(4p)(theta_h) (Fisher & Woo 1994)
+    HALF_VECTOR_SCALE = 4.0
 
     def _lobe(self, si, wo, p):
         one_minus_cos = lobes.one_minus_dot(lobes.mirror(si.wi), wo)

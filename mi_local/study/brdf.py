@@ -34,9 +34,33 @@ from mi_local.study import scenes
 from mi_local.study.spec import BRDFPlots
 
 
-def walter_alpha(p) -> np.ndarray:
-    """Walter et al. 2007: Beckmann alpha = sqrt(2 / (p + 2)) for a Blinn-Phong exponent."""
-    return np.sqrt(2.0 / (np.asarray(p, dtype=float) + 2.0))
+def plugin_class(model: str) -> type:
+    """The mi_local plugin class of ``model`` (its per-model facts live on the class)."""
+    from mi_local.registry import plugin_classes
+
+    for cls in plugin_classes():
+        if cls.NAME == model:
+            return cls
+    raise ValueError(f"no mi_local plugin named {model!r}")
+
+
+def walter_alpha(model: str, p, eta: float | None = None) -> np.ndarray:
+    """The model's own Walter et al. 2007 mapping, read from its plugin class:
+    sqrt(2 / (p + 2)) for ``blinnphong`` (a half-vector lobe), sqrt(2 / (4p + 2)) for
+    ``phong`` (a mirror-direction lobe), and for ``glossydielectric`` (``eta`` needed)
+    the refracted lobe's equivalent (see their docstrings)."""
+    cls = plugin_class(model)
+    if not hasattr(cls, "walter_alpha"):
+        raise ValueError(f"{model}: has no exponent-to-roughness mapping")
+    return np.asarray(cls.walter_alpha(p, eta), dtype=float)
+
+
+def walter_exponent(model: str, alpha, eta: float | None = None) -> np.ndarray:
+    """The inverse of :func:`walter_alpha`: the exponent p that maps to ``alpha``."""
+    a = np.asarray(alpha, dtype=float)
+    cls = plugin_class(model)
+    q = 2.0 / a**2 - 2.0  # the half-vector exponent; q is linear in p for every model
+    return q / np.asarray(cls.half_vector_exponent(1.0, eta), dtype=float)
 
 
 def eval_cos(bsdf, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
@@ -195,6 +219,44 @@ def fit_directions(grid: tuple[int, int, int], eta: float | None = None
             np.concatenate([wo, wo * flip, to, uo * flip]))
 
 
+def _alpha_table(distribution: str, alphas: np.ndarray, wi: np.ndarray, wo: np.ndarray,
+                 int_ior: float | str | None) -> np.ndarray:
+    """cbrt(f cos) of the microfacet model at every alpha (rows) and pair (columns)."""
+    ref = mi.load_dict(microfacet_dict(distribution, alphas[0], int_ior))
+    table = np.empty((len(alphas), len(wi)))
+    for i, a in enumerate(alphas):
+        set_param(ref, "alpha", float(a))
+        table[i] = np.cbrt(eval_cos(ref, wi, wo)[:, 0])
+    return table
+
+
+def _fit_model(model: str, ps: Sequence[float], table: np.ndarray, log_a: np.ndarray,
+               wi: np.ndarray, wo: np.ndarray, weights: np.ndarray | None,
+               int_ior: float | str | None, progress=None) -> dict:
+    """{alpha, residual} per p: the weighted cube-root least squares against ``table``,
+    refined by a parabola through the three best grid points (in log alpha)."""
+    emp = mi.load_dict(empirical_dict(model, ps[0], int_ior))
+    w = None if weights is None else np.asarray(weights, float) / np.sum(weights)
+    fit_a, resid = [], []
+    for p in ps:
+        set_param(emp, "exponent", float(p))
+        e = np.cbrt(eval_cos(emp, wi, wo)[:, 0])
+        sq = (table - e) ** 2
+        err = sq.mean(axis=1) if w is None else sq @ w
+        n_alpha = len(log_a)
+        k = int(np.clip(np.argmin(err), 1, n_alpha - 2))
+        y0, y1, y2 = err[k - 1:k + 2]
+        denom = y0 - 2 * y1 + y2
+        shift = 0.5 * (y0 - y2) / denom if denom > 0 else 0.0
+        la = log_a[k] + float(np.clip(shift, -1, 1)) * (log_a[1] - log_a[0])
+        fit_a.append(float(math.exp(la)))
+        e2 = (e**2).mean() if w is None else float(e**2 @ w)
+        resid.append(float(math.sqrt(max(err.min(), 0.0)) / max(math.sqrt(e2), 1e-30)))
+        if progress is not None:
+            progress()
+    return {"alpha": fit_a, "residual": resid}
+
+
 def fit_mapping(models: Sequence[str], distributions: Sequence[str], ps: Sequence[float],
                 grid: tuple[int, int, int] = (48, 16, 16), n_alpha: int = 96,
                 alpha_range: tuple[float, float] = (1e-3, 1.5), progress=None,
@@ -203,8 +265,9 @@ def fit_mapping(models: Sequence[str], distributions: Sequence[str], ps: Sequenc
 
     ``int_ior`` (a number or a name of Mitsuba's table) selects the transmissive fit:
     every model must then be in :data:`TRANSMISSIVE`, and none of them otherwise.
-    Returns ``{"p": [...], "walter": [...], "fits": {"phong/beckmann": {"alpha": [...],
-    "residual": [...]}, ...}}``; ``residual`` is the RMS cube-root error at the optimum
+    Returns ``{"p": [...], "walter": {model: [...]}, "fits": {"phong/beckmann":
+    {"alpha": [...], "residual": [...]}, ...}}``; ``walter`` is each model's own
+    mapping (:func:`walter_alpha`), ``residual`` the RMS cube-root error at the optimum
     relative to the RMS of the empirical lobe's cube root (0 = identical).
     """
     wrong = [m for m in models if (m in TRANSMISSIVE) != (int_ior is not None)]
@@ -219,33 +282,74 @@ def fit_mapping(models: Sequence[str], distributions: Sequence[str], ps: Sequenc
     wi, wo = fit_directions(grid, eta)
     alphas = np.geomspace(alpha_range[0], alpha_range[1], n_alpha)
     log_a = np.log(alphas)
-    out: dict = {"p": [float(p) for p in ps], "walter": walter_alpha(ps).tolist(), "fits": {},
+    out: dict = {"p": [float(p) for p in ps],
+                 "walter": {m: walter_alpha(m, ps, eta).tolist() for m in models}, "fits": {},
                  "grid": list(grid), "n_directions": int(len(wi)), "n_alpha": n_alpha,
                  "int_ior": int_ior, "eta": eta}
     for dist in distributions:
-        ref = mi.load_dict(microfacet_dict(dist, alphas[0], int_ior))
-        table = np.empty((n_alpha, len(wi)))
-        for i, a in enumerate(alphas):
-            set_param(ref, "alpha", float(a))
-            table[i] = np.cbrt(eval_cos(ref, wi, wo)[:, 0])
+        table = _alpha_table(dist, alphas, wi, wo, int_ior)
         for model in models:
-            emp = mi.load_dict(empirical_dict(model, ps[0], int_ior))
-            fit_a, resid = [], []
-            for p in ps:
-                set_param(emp, "exponent", float(p))
-                e = np.cbrt(eval_cos(emp, wi, wo)[:, 0])
-                err = ((table - e) ** 2).mean(axis=1)
-                k = int(np.clip(np.argmin(err), 1, n_alpha - 2))
-                y0, y1, y2 = err[k - 1:k + 2]
-                denom = y0 - 2 * y1 + y2
-                shift = 0.5 * (y0 - y2) / denom if denom > 0 else 0.0
-                la = log_a[k] + float(np.clip(shift, -1, 1)) * (log_a[1] - log_a[0])
-                fit_a.append(float(math.exp(la)))
-                resid.append(float(math.sqrt(max(err.min(), 0.0)) /
-                                   max(math.sqrt((e**2).mean()), 1e-30)))
-                if progress is not None:
-                    progress()
-            out["fits"][f"{model}/{dist}"] = {"alpha": fit_a, "residual": resid}
+            out["fits"][f"{model}/{dist}"] = _fit_model(model, ps, table, log_a, wi, wo, None,
+                                                        int_ior, progress)
+    return out
+
+
+def image_directions(scene, samples: int = 8, seed: int = 0,
+                     max_pairs: int = 1 << 16) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(wi, wo, weight): the direction pairs the image of ``scene`` sees on its object
+    (the shapes whose BSDF has the id ``material``), in the local shading frame. One ray
+    through each pixel centre; at its first hit on the object, ``samples`` emitter
+    samples (``sample_emitter_direction`` with visibility: the area light and the
+    environment as the renders see them), each weighted by the luminance of its
+    radiance / pdf. At most ``max_pairs`` pairs (the heaviest kept by a fixed-seed
+    subsample in proportion to weight)."""
+
+    sensor = scene.sensors()[0]
+    w, h = (int(v) for v in sensor.film().crop_size())
+    x, y = np.meshgrid((np.arange(w) + 0.5) / w, (np.arange(h) + 0.5) / h)
+    ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(x.ravel(), y.ravel()),
+                               mi.Point2f(0.5, 0.5))
+    si = scene.ray_intersect(ray)
+    on = mi.Bool(False)
+    for shape in scene.shapes():
+        if shape.bsdf() is not None and shape.bsdf().id() == "material":
+            on |= si.shape == mi.ShapePtr(shape)
+    on &= si.is_valid()
+    rng = np.random.default_rng(seed)
+    wis, wos, ws = [], [], []
+    n = w * h
+    for _ in range(samples):
+        u = rng.random((2, n)).astype(np.float32)
+        ds, weight = scene.sample_emitter_direction(si, mi.Point2f(u[0], u[1]), True, on)
+        wo = si.to_local(ds.d)
+        lum = np.array(weight, dtype=np.float64).reshape(-1, n).mean(axis=0)
+        wis.append(np.array(si.wi, dtype=np.float64).reshape(3, n).T)
+        wos.append(np.array(wo, dtype=np.float64).reshape(3, n).T)
+        ws.append(np.where(np.array(on, dtype=bool), lum, 0.0))
+    wi, wo, wt = np.concatenate(wis), np.concatenate(wos), np.concatenate(ws)
+    keep = (wt > 0) & (wi[:, 2] > 1e-4) & (wo[:, 2] > 1e-4) & np.isfinite(wt)
+    wi, wo, wt = wi[keep], wo[keep], wt[keep]
+    if len(wt) > max_pairs:  # subsample in proportion to weight: each kept pair weighs 1
+        idx = rng.choice(len(wt), max_pairs, replace=True, p=wt / wt.sum())
+        wi, wo, wt = wi[idx], wo[idx], np.ones(max_pairs)
+    return wi, wo, wt
+
+
+def fit_weighted(models: Sequence[str], distributions: Sequence[str], ps: Sequence[float],
+                 wi: np.ndarray, wo: np.ndarray, weights: np.ndarray, n_alpha: int = 96,
+                 alpha_range: tuple[float, float] = (1e-3, 1.5)) -> dict:
+    """The fit of :func:`fit_mapping` (reflection, F = 1 roughconductor) over given
+    direction pairs with weights, e.g. :func:`image_directions`: the cube-root squared
+    error averaged with the weights. Returns ``{"fits": {"model/dist": {alpha,
+    residual}}, "n_directions": ...}``."""
+    alphas = np.geomspace(alpha_range[0], alpha_range[1], n_alpha)
+    log_a = np.log(alphas)
+    out: dict = {"fits": {}, "n_directions": int(len(wi)), "n_alpha": n_alpha}
+    for dist in distributions:
+        table = _alpha_table(dist, alphas, wi, wo, None)
+        for model in models:
+            out["fits"][f"{model}/{dist}"] = _fit_model(model, ps, table, log_a, wi, wo,
+                                                        weights, None)
     return out
 
 
@@ -258,10 +362,12 @@ def mapping_alpha(mapping: dict, model: str, distribution: str, p: float) -> flo
 
 def mapping_csv(mapping: dict) -> str:
     keys = list(mapping["fits"])
-    lines = ["p,walter_alpha," + ",".join(f"alpha_{k.replace('/', '_')}" for k in keys)
+    models = list(mapping["walter"])
+    lines = ["p," + ",".join(f"walter_alpha_{m}" for m in models) + ","
+             + ",".join(f"alpha_{k.replace('/', '_')}" for k in keys)
              + "," + ",".join(f"residual_{k.replace('/', '_')}" for k in keys)]
     for i, p in enumerate(mapping["p"]):
-        row = [f"{p:.6g}", f"{mapping['walter'][i]:.6g}"]
+        row = [f"{p:.6g}"] + [f"{mapping['walter'][m][i]:.6g}" for m in models]
         row += [f"{mapping['fits'][k]['alpha'][i]:.6g}" for k in keys]
         row += [f"{mapping['fits'][k]['residual'][i]:.4g}" for k in keys]
         lines.append(",".join(row))

@@ -203,7 +203,7 @@ def analyse(spp: Sequence[int], t_emp: Sequence[Sequence[float]],
             t_ref: Sequence[Sequence[float]], e_ref: Sequence[Sequence[float]],
             bias: float, noise_floor: float, unbiased: bool = False,
             timing: dict | None = None, pass_emp: Sequence | None = None,
-            pass_ref: Sequence | None = None) -> dict:
+            pass_ref: Sequence | None = None, bias_sq: dict | None = None) -> dict:
     """Reduce the two progressive ladders of a pair, K seeds each (``[k][rung]``), to
     the numbers the report prints.
 
@@ -214,6 +214,9 @@ def analyse(spp: Sequence[int], t_emp: Sequence[Sequence[float]],
     ``timing``: how the passes were timed (target, smallest timed work), passed on.
     ``pass_emp``, ``pass_ref`` (``[k][pass]``): the single passes' times, for the
     speed ratio; without them it compares whole ladders.
+    ``bias_sq``: the pair's unbiased squared bias (:func:`bias_sq`); given, the bias
+    floor is its value and is significant when its interval lies above 0 (otherwise
+    ``bias`` against 3x ``noise_floor``, the older rule).
     """
     spp = np.asarray(spp)
     k = len(t_emp)
@@ -231,9 +234,14 @@ def analyse(spp: Sequence[int], t_emp: Sequence[Sequence[float]],
     k_ref, q_ref = fit_power_law(spp, m_ref, spp)
     _, q_phys = fit_power_law(spp, m_phys, spp)  # the overlays' slope (per-pass overhead apart)
     cost_e, cost_r = time_model(spp, t_e), time_model(spp, t_r)
-    significant = bias > 3.0 * noise_floor and bias > 0 and not unbiased
-    t_stop = at_spp(cost_e, time_for(k_own, q_own, bias)) if significant else None
-    floor = bias if significant else 0.0  # an insignificant "bias" is the images' own noise
+    if bias_sq is not None:
+        significant = bias_sq["low"] > 0 and not unbiased
+        level = max(bias_sq["value"], 0.0)
+    else:
+        significant = bias > 3.0 * noise_floor and bias > 0 and not unbiased
+        level = bias
+    t_stop = at_spp(cost_e, time_for(k_own, q_own, level)) if significant else None
+    floor = level if significant else 0.0  # an insignificant "bias" is the images' own noise
     if floor >= TARGET:
         t_target = None  # the bias floor alone is above the target: never
     else:
@@ -310,6 +318,70 @@ def cross_relmse(a: np.ndarray, b: np.ndarray, target: np.ndarray,
     a, b, t = (np.asarray(x, np.float64) for x in (a, b, target))
     w = t if weight is None else np.asarray(weight, np.float64)
     return float(((a - t) * (b - t) / (w + RELMSE_EPS) ** 2).mean())
+
+
+#: the squared-bias test: a pair "agrees" when its squared relative bias is shown below
+#: this margin, a tenth of the 1 % relMSE target (a floor that small moves the time to
+#: the target by about 10 % at most)
+EQUIVALENCE_MARGIN = 0.1 * TARGET
+BLOCKS = 8  # the interval is over BLOCKS x BLOCKS tiles of pixels
+#: Student's t at BLOCKS^2 - 1 = 63 degrees of freedom: one-sided 95 %, two-sided 95 %
+T_ONE_95, T_TWO_95 = 1.669, 1.998
+
+
+def bias_terms(e1: np.ndarray, r1: np.ndarray, e2: np.ndarray, r2: np.ndarray,
+               weight: np.ndarray) -> np.ndarray:
+    """Per-pixel (channel-mean) products (e1 - r1)(e2 - r2) / (w + eps)^2 of two
+    independent pairs of renders: their mean estimates the squared relative bias
+    mean((E[e] - E[r])^2 / (w + eps)^2) without the renders' own variance."""
+    e1, r1, e2, r2, w = (np.asarray(x, np.float64) for x in (e1, r1, e2, r2, weight))
+    d = (e1 - r1) * (e2 - r2) / (w + RELMSE_EPS) ** 2
+    return d.mean(axis=2) if d.ndim == 3 else d
+
+
+def block_means(d: np.ndarray) -> np.ndarray:
+    """The means of ``d`` over BLOCKS x BLOCKS tiles (the unit of the interval: pixels
+    of a tile share the pixel filter's footprint, tiles hardly do)."""
+    rows = np.array_split(np.asarray(d, np.float64), BLOCKS, axis=0)
+    return np.array([t.mean() for r in rows for t in np.array_split(r, BLOCKS, axis=1)])
+
+
+def interval(value: float, blocks: np.ndarray, margin: float = EQUIVALENCE_MARGIN) -> dict:
+    """{value, low, high} (95 %, Student's t over the blocks) and the verdict:
+    ``agrees`` when two one-sided tests at 5 % put the value inside (-margin, margin),
+    ``differs`` when a one-sided test at 5 % puts it above the margin, else
+    ``undecided``. Identical blocks (all zero) give a zero-width interval."""
+    blocks = np.asarray(blocks, np.float64)
+    se = float(blocks.std(ddof=1) / math.sqrt(len(blocks))) if len(blocks) > 1 else math.inf
+    low, high = value - T_TWO_95 * se, value + T_TWO_95 * se
+    if value + T_ONE_95 * se < margin and value - T_ONE_95 * se > -margin:
+        verdict = "agrees"
+    elif value - T_ONE_95 * se > margin:
+        verdict = "differs"
+    else:
+        verdict = "undecided"
+    return {"value": float(value), "low": float(low), "high": float(high), "se": se,
+            "verdict": verdict, "margin": margin}
+
+
+def bias_sq(e1: np.ndarray, r1: np.ndarray, e2: np.ndarray, r2: np.ndarray,
+            weight: np.ndarray, margin: float = EQUIVALENCE_MARGIN) -> dict:
+    """The squared relative bias between two models from two independent pairs of renders
+    (e1, r1 with one seed, e2, r2 with another; the same seed within a pair keeps
+    models that compute the same thing exactly 0): the mean of :func:`bias_terms`, its
+    95 % interval over tiles and the equivalence verdict of :func:`interval`."""
+    d = bias_terms(e1, r1, e2, r2, weight)
+    return interval(float(d.mean()), block_means(d), margin)
+
+
+def paired_difference(d_a: np.ndarray, d_b: np.ndarray) -> dict:
+    """mean(d_a - d_b) of two :func:`bias_terms` maps measured against the same empirical
+    renders, with its 95 % interval over tiles (paired: the empirical noise cancels)."""
+    diff = np.asarray(d_a, np.float64) - np.asarray(d_b, np.float64)
+    out = interval(float(diff.mean()), block_means(diff))
+    out.pop("verdict")
+    out.pop("margin")
+    return out
 
 
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0

@@ -215,10 +215,16 @@ def brdf_figures(fig_dir: Path, plots, panels: list[dict], albedo: list[dict]) -
 def mapping_figure(fig_dir: Path, mapping: dict) -> list[dict]:
     plt = _plt()
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
-    ax.loglog(mapping["p"], mapping["walter"], "k-", lw=2, label="Walter sqrt(2/(p+2))")
+    styles = ("k-", "k--", "k:")
+    for (model, walter), style in zip(mapping["walter"].items(), styles, strict=False):
+        ax.loglog(mapping["p"], walter, style, lw=2, label=f"Walter, {model}'s own")
+    image = mapping.get("image_weighted")
     for name, fit in mapping["fits"].items():
-        ax.loglog(mapping["p"], fit["alpha"], "o-", ms=3, label=f"fit {name}")
+        line, = ax.loglog(mapping["p"], fit["alpha"], "o-", ms=3, label=f"grid fit {name}")
         ax2.semilogx(mapping["p"], fit["residual"], "o-", ms=3, label=name)
+        if image:
+            ax.loglog(mapping["p"], image["fits"][name]["alpha"], "s:", ms=3,
+                      color=line.get_color(), label=f"image-weighted fit {name}")
     ax.set_xlabel("exponent p")
     ax.set_ylabel("alpha")
     ax.legend(fontsize=7)
@@ -231,7 +237,9 @@ def mapping_figure(fig_dir: Path, mapping: dict) -> list[dict]:
     _save(fig, path)
     return [{"path": _rel(path, fig_dir.parent), "caption": (
         "Exponent -> roughness: alpha minimizing the cube-root-weighted L2 distance in BRDF "
-        "space (left) and the residual at the optimum (right).")}]
+        "space over the direction grid (circles) and, where drawn, over the directions the "
+        "experiment's image sees (squares), beside each model's own Walter mapping (black); "
+        "the grid fit's residual at the optimum (right).")}]
 
 
 

@@ -2,8 +2,9 @@
 
 Every number shown is read from the sections (plain data from
 :mod:`mi_local.study.runner`, figure paths from :mod:`mi_local.study.figures`);
-the summary findings are generated from those numbers by :func:`finding`. Each
-section is also kept as ``sections/NAME.json`` beside the report.
+the findings and each experiment's answer to its question are generated from those
+numbers by :mod:`mi_local.study.findings`. Each section is also kept as
+``sections/NAME.json`` beside the report.
 """
 
 from __future__ import annotations
@@ -16,26 +17,12 @@ import platform
 import time
 from pathlib import Path
 
-import numpy as np
-
 from mi_local import io
-from mi_local.study.convergence import TARGET
+from mi_local.study.convergence import EQUIVALENCE_MARGIN
 from mi_local.study.figures import ERR_BAR, colorbar_png
+from mi_local.study.findings import MAPPINGS, answer, finding, summary_rows
+from mi_local.study.findings import fmt_t as _fmt_t
 from mi_local.versions import versions
-
-# ----------------------------------------------------------------- findings
-
-
-def _fmt_t(t) -> str:
-    if t is None or not (isinstance(t, float) and math.isfinite(t)):
-        return "never"
-    if t < 1e-3:
-        return f"{t * 1e6:.0f} us"
-    if t < 1:
-        return f"{t * 1e3:.3g} ms"
-    if t < 120:
-        return f"{t:.3g} s"
-    return f"{t / 60:.3g} min"
 
 
 def _g(v) -> str:
@@ -46,140 +33,6 @@ def _g(v) -> str:
             return "nan"
         return "0" if v == 0 else f"{v:.3g}"
     return html.escape(str(v))
-
-
-MAPPINGS = {"walter": "Walter's mapping", "brdf_fit": "the BRDF-space fit",
-            "image_fit": "the image-space fit"}
-
-
-def mapping_finding(group: dict) -> str | None:
-    """The bias under the best of the three roughness mappings, named (None: unmapped)."""
-    pairs = [p for p in group["pairs"] if "mapping" in p]
-    if not pairs:
-        return None
-    best = [p["mapping"]["best"] for p in pairs]
-    names = sorted(set(best), key=best.index)
-    who = (MAPPINGS[names[0]] + (" at every " + (group["sweep"] or "pair") if len(pairs) > 1
-                                 else "") if len(names) == 1 else
-           " or ".join(MAPPINGS[n] for n in names) + " (whichever is closer)")
-    parts = []
-    for key in ("walter", "brdf_fit", "image_fit"):
-        b = [p["mapping"][key]["bias"] for p in pairs]
-        parts.append(f"{MAPPINGS[key].replace('the ', '')} {_span(b)}")
-    top = [p["mapping"][p["mapping"]["best"]]["bias"] for p in pairs]
-    ok = sum(b < TARGET for b in top)
-    verdict = ("within 1% relMSE everywhere" if ok == len(top) else "never within 1% relMSE"
-               if ok == 0 else f"within 1% relMSE at {ok} of {len(top)}")
-    return (f"best physical match: {who}, bias relMSE {_span(top)}, {verdict} "
-            f"(bias by mapping: {', '.join(parts)})")
-
-
-def _span(values: list[float]) -> str:
-    lo, hi = min(values), max(values)
-    return f"{lo:.2g}" if f"{lo:.2g}" == f"{hi:.2g}" else f"{lo:.2g}-{hi:.2g}"
-
-
-def _speed_finding(group: dict) -> str:
-    ratios = [p["speed_ratio"] for p in group["pairs"] if "speed_ratio" in p]
-    if len(ratios) != 1:
-        return ""
-    r = ratios[0]
-    return (f"; time ratio at equal spp {r['value']:.3f} [{r['low']:.3f}, {r['high']:.3f}]: "
-            f"{r['verdict']}")
-
-
-def finding(group: dict) -> str:
-    """One sentence about a group, generated from its numbers."""
-    mapped = mapping_finding(group)
-    text = _finding(group)
-    return f"{mapped}; at the BRDF-space fit: {text}" if mapped else text
-
-
-def _finding(group: dict) -> str:
-    pairs = group["pairs"]
-    conv = [p["convergence"] for p in pairs]
-    biases = [c["bias"] for c in conv]
-    if group["overlay"]:
-        times = [(c["time_to_target"], p["empirical"]) for c, p in zip(conv, pairs, strict=True)]
-        reach = sorted((t, n) for t, n in times if t is not None)
-        never = [n for t, n in times if t is None]
-        if not reach:
-            return "no strategy reaches 1% relMSE: " + ", ".join(never)
-        # a strategy whose every equal-time row is a tie with the reference strategy is
-        # not declared slower or faster than it, whatever its time to 1% says
-        reference = pairs[0].get("reference", "the reference")
-        tied = {p["empirical"] for c, p in zip(conv, pairs, strict=True)
-                if p["empirical"] != reference and c.get("equal_time")
-                and all(r["winner"] == "tie" for r in c["equal_time"])}
-        extrapolated = {p["empirical"] for c, p in zip(conv, pairs, strict=True)
-                        if c.get("time_to_target_extrapolated")}
-        best_t, best = reach[0]
-        parts = [f"{best} reaches 1% relMSE first ({_fmt_t(best_t)}"
-                 + (", extrapolated" if best in extrapolated else "") + ")"]
-        for t, n in reach[1:]:
-            ratio = t / best_t
-            parts.append(f"{n} {ratio:.2f}x its time" if ratio < 10 else
-                         f"{n} {ratio:.3g}x its time")
-            parts[-1] += ((" (extrapolated)" if n in extrapolated else "")
-                          + (f" (a tie with {reference} at every equal time)" if n in tied
-                             else ""))
-        if never:
-            parts.append("not converging at a usable rate within the budget: " + ", ".join(never))
-        return "; ".join(parts)
-    if all(b == 0 for b in biases):
-        return ("identical pixels: relMSE exactly 0 at convergence, curves on top of each "
-                "other" + _speed_finding(group))
-    if not any(c["bias_significant"] for c in conv):
-        return (f"agrees within Monte Carlo noise (max relMSE {max(biases):.2g} <= 3x the "
-                f"noise floor)")
-    xs = [p["x"] for p in pairs]
-    if len(pairs) > 1 and all(x is not None for x in xs):
-        lo, hi = int(np.argmin(biases)), int(np.argmax(biases))
-        text = (f"bias relMSE {biases[lo]:.2g} at {group['sweep']}={xs[lo]:g} to "
-                f"{biases[hi]:.2g} at {group['sweep']}={xs[hi]:g}")
-    else:
-        text = f"bias relMSE {biases[0]:.2g}"
-    ok = [p["x"] if p["x"] is not None else p["name"] for p, b in zip(pairs, biases, strict=True)
-          if b < TARGET]
-    if not ok:
-        text += "; never reaches 1% relMSE (the bias floor alone is above it)"
-    elif len(ok) < len(pairs):
-        text += "; reaches 1% relMSE only at " + (f"{group['sweep']} " if group["sweep"]
-                                                   else "") + ", ".join(
-            f"{x:g}" if isinstance(x, float) else str(x) for x in ok)
-    else:
-        t = max(c["time_to_target"] or math.inf for c in conv)
-        text += f"; reaches 1% relMSE within {_fmt_t(t if math.isfinite(t) else None)}"
-    stops = [c["time_stops_improving"] for c in conv if c["time_stops_improving"]]
-    if stops:
-        span = (_fmt_t(min(stops)) if min(stops) == max(stops)
-                else f"{_fmt_t(min(stops))}-{_fmt_t(max(stops))}")
-        text += f"; stops improving after {span}"
-    return text
-
-
-def summary_rows(sections: list[dict]) -> list[dict]:
-    rows = []
-    for sec in sections:
-        for g in sec["groups"]:
-            conv = [p["convergence"] for p in g["pairs"]]
-            biases = [c["bias"] for c in conv]
-            times = [c["time_to_target"] for c in conv]
-            rows.append({
-                "experiment": sec["name"], "group": g["name"], "title": g["title"],
-                "bias_min": min(biases), "bias_max": max(biases),
-                # a sweep reaches 1% when its slowest step does; a set of strategies
-                # when its fastest one does (the rule stated under the summary table)
-                "time_to_1pct": (min((t for t in times if t is not None), default=None)
-                                 if g["overlay"] else
-                                 None if any(t is None for t in times) else max(times)),
-                "time_to_1pct_all": times,
-                "best_mapping": [p["mapping"]["best"] for p in g["pairs"] if "mapping" in p],
-                "bias_best": [p["mapping"][p["mapping"]["best"]]["bias"] for p in g["pairs"]
-                              if "mapping" in p],
-                "finding": finding(g),
-            })
-    return rows
 
 
 # --------------------------------------------------------------------- I/O
@@ -235,6 +88,9 @@ def write_report(out_dir: Path, sections: list[dict], header: dict) -> Path:
     """Write ``report.html``, ``results.json`` and ``findings.md`` (the summary as
     Markdown); returns the HTML path."""
     out_dir = Path(out_dir)
+    for sec in sections:  # the answers, from the numbers (results.json keeps them)
+        sec.setdefault("question", "")
+        sec["answer"] = answer(sec)
     summary = summary_rows(sections)
     io.write_json(out_dir / "results.json",
                   {"header": header, "summary": summary, "experiments": sections})
@@ -313,35 +169,39 @@ def _group_html(g: dict) -> str:
         m, c = p["metrics"], p["convergence"]
         md = ", ".join(f"{d:+.3g}&plusmn;{s:.2g}" for d, s in zip(m["mean_diff"],
                                                                m["mean_diff_se"], strict=True))
-        rows.append([html.escape(p["name"]), _g(m["relmse"]), _g(c["noise_floor"]),
+        rows.append([html.escape(p["name"]), _g(m["relmse"]),
+                     _sq(p["bias_sq"]) if "bias_sq" in p else "-", _g(c["noise_floor"]),
                      _g(m.get("flip")), _g(m["mape"]), md, _g(c.get("slope_own_spp")),
                      _g(c["slope_phys"]), _fmt_t(c["time_stops_improving"]),
                      _fmt_t(c["time_to_target"]) + (" (extrap.)" if
                                                     c["time_to_target_extrapolated"] else ""),
                      _fmt_t(c["time_to_target_ref"]), _speed(p), _timing(c)])
-    parts.append(_table(["pair", "relMSE (bias)", "noise floor", "FLIP", "MAPE",
+    parts.append(_table(["pair", "relMSE (converged)", "squared bias [95%] verdict",
+                         "noise floor", "FLIP", "MAPE",
                          "mean diff R,G,B ± s.e.", "slope (a) in spp", "slope (b) in time",
                          "stops improving", "emp. to 1%", "phys. to 1%",
                          "time ratio emp./phys. at equal spp [95%]", "timing"], rows))
     mapped = [p for p in g["pairs"] if "mapping" in p]
     if mapped:
+        keys = [k for k in MAPPINGS if all(k in p["mapping"] for p in mapped)]
         rows = [[html.escape(p["name"])] + [
-            f"{p['mapping'][k]['alpha']:.4g} / {_g(p['mapping'][k]['bias'])}"
-            + (" <b>best</b>" if p["mapping"]["best"] == k else "") for k in MAPPINGS]
-            for p in mapped]
+            f"{p['mapping'][k]['alpha']:.4g} / {_sq(p['mapping'][k]['bias_sq'])}"
+            + (" <b>closest</b>" if p["mapping"].get("tied") == [k] else "") for k in keys]
+            + [html.escape(", ".join(p["mapping"].get("tied", [])))] for p in mapped]
         m0 = mapped[0]["mapping"]
-        parts.append(f"<p class='meta'>The physical roughness three ways: alpha / bias (the "
-                     f"relMSE between the physical image at that alpha and the empirical "
-                     f"converged image, relative to the pair's physical converged image, as "
-                     f"the bias column above, which it equals at the BRDF-space fit up to "
-                     f"noise; estimated from two renders of {m0['bias_spp']} spp with fixed "
-                     f"seeds whose own noise cancels. The image-space fit is a golden-section "
-                     f"search on log alpha from the smaller mapping / 2.5 to the larger x 2.5 "
-                     f"at {m0['search_spp']} spp, or one of the mappings itself where the "
-                     f"search found nothing closer). The curves and tables above use the BRDF-space "
-                     f"fit.</p>")
-        parts.append(_table(["pair", "Walter alpha / bias", "BRDF-space fit alpha / bias",
-                             "image-space fit alpha / bias"], rows))
+        parts.append(f"<p class='meta'>The physical roughness at each mapping: alpha / squared "
+                     f"relative bias [95 %] against the empirical image, estimated as the "
+                     f"pair's own from the empirical converged halves and two independent "
+                     f"physical renders at that alpha ({m0['bias_spp']} spp each; at the "
+                     f"BRDF-space grid fit the pair's converged halves, so it is the pair's "
+                     f"squared bias). The image-space fit is a golden-section search on log "
+                     f"alpha from the smallest mapping / 2.5 to the largest x 2.5 at "
+                     f"{m0['search_spp']} spp. A mapping is the closest only when its paired "
+                     f"difference from every other lies outside the 95 % interval; otherwise "
+                     f"the last column lists the tie. The curves and tables above use the "
+                     f"BRDF-space grid fit.</p>")
+        parts.append(_table(["pair"] + [f"{MAPPINGS[k].replace('the ', '', 1)} alpha / bias^2"
+                                        for k in keys] + ["closest (tie)"], rows))
     parts.append(_images_html(g))
     for fig in g["figures"]:
         parts.append(_figure(fig))
@@ -365,6 +225,11 @@ def _group_html(g: dict) -> str:
                  "the difference exceeds their combined half-width, else tie)</summary>"
                  + "\n".join(det) + "</details>")
     return "\n".join(parts)
+
+
+def _sq(sq: dict) -> str:
+    """A squared bias, its 95 % interval and its verdict."""
+    return f"{_g(sq['value'])} [{_g(sq['low'])}, {_g(sq['high'])}] {html.escape(sq['verdict'])}"
 
 
 def _timing(c: dict) -> str:
@@ -420,9 +285,14 @@ def render_html(sections: list[dict], header: dict, summary: list[dict]) -> str:
            + (f" &middot; wall time {_fmt_t(h.get('wall_seconds'))}" if h.get("wall_seconds")
               else "") + "</p>",
            "<p>relMSE is pbrt's (x-r)^2/(r+0.01)^2, averaged over pixels and channels. "
-           "<i>Bias</i> is the relMSE between the two models' converged images; the noise floor "
-           "is what the converged images' own noise contributes (a bias below 3x the floor is "
-           "not significant). Times are render times with the one-off kernel compilation "
+           "The relMSE of the two models' converged images carries both images' noise; the "
+           "<i>squared bias</i> is estimated without it, as mean((e1 - r1)(e2 - r2) / (r + "
+           "0.01)^2) over two independent halves of each converged image (e1, r1 with one "
+           "seed, e2, r2 with another), with a 95 % interval over 8 x 8 tiles of pixels. A pair "
+           "<i>agrees</i> when two one-sided tests at 5 % put it within the margin "
+           f"{EQUIVALENCE_MARGIN:g} (a tenth of the 1 % relMSE target), <i>differs</i> when a "
+           "one-sided test puts it above, and is <i>undecided</i> otherwise. "
+           "Times are render times with the one-off kernel compilation "
            "excluded (reported per setup at the end of each section). All numbers are in "
            "<a href='results.json'>results.json</a>.</p>",
            f"<p class='meta'>Error maps: <img src='{ERR_BAR}' alt='colour scale' "
@@ -439,6 +309,9 @@ def render_html(sections: list[dict], header: dict, summary: list[dict]) -> str:
                "bias floor is above 1%); for a set of sampling strategies, the fastest one.</p>")
     for sec in sections:
         out.append(f"<h2 id='{_anchor(sec['name'])}'>{html.escape(sec['title'])}</h2>")
+        if sec.get("question"):
+            out.append(f"<p><b>Question:</b> {html.escape(sec['question'])}<br><b>Answer:</b> "
+                       f"{html.escape(sec.get('answer') or answer(sec))}</p>")
         out.append(f"<p>{html.escape(sec['description'])}</p>")
         many = len(sec["groups"]) > 2  # long runs of groups fold; a short section stays open
         for g in sec["groups"]:
@@ -468,32 +341,55 @@ def render_html(sections: list[dict], header: dict, summary: list[dict]) -> str:
 
 def _mapping_html(m: dict) -> str:
     keys = list(m["fits"])
+    image = m.get("image_weighted")
     rows = []
     for i, p in enumerate(m["p"]):
-        rows.append([_g(p), _g(m["walter"][i])] + [
-            f"{m['fits'][k]['alpha'][i]:.4g} ({m['fits'][k]['alpha'][i] / m['walter'][i]:.2f}x)"
-            for k in keys])
+        row = [_g(p)]
+        for k in keys:
+            own = m["walter"][k.split("/")[0]][i]
+            row.append(f"{_g(own)}")
+            row.append(f"{m['fits'][k]['alpha'][i]:.4g} ({m['fits'][k]['alpha'][i] / own:.2f}x)")
+            if image:
+                a = image["fits"][k]["alpha"][i]
+                row.append(f"{a:.4g} ({a / own:.2f}x)")
+        rows.append(row)
     against = ("F = 1 roughconductor" if m.get("int_ior") is None else
                f"roughdielectric of int_ior {html.escape(str(m['int_ior']))} (eta "
                f"{m['eta']:.4f}), over its whole BSDF: the grid on both sides of the surface "
                f"and as many pairs around the Snell direction (the angle from it spaced "
                f"quadratically) into and out of the interior")
     parts = ["<h3>Exponent to roughness</h3>",
-             f"<p>Least squares in BRDF space, cube-root-weighted L2 (Ngan et al. 2005) over "
-             f"{m['n_directions']} direction pairs of a Rusinkiewicz grid {m['grid']} "
-             f"(theta_i, theta_o &le; 80&deg;), {m['n_alpha']} alphas per distribution, "
-             f"against {against}. Table as CSV: <a href='{html.escape(m['csv'])}'>"
-             f"{html.escape(m['csv'])}</a>.</p>"]
+             f"<p>Grid fit: least squares in BRDF space, cube-root-weighted L2 (Ngan et al. "
+             f"2005) over {m['n_directions']} direction pairs of a Rusinkiewicz grid "
+             f"{m['grid']} (theta_i, theta_o &le; 80&deg;), {m['n_alpha']} alphas per "
+             f"distribution, against {against}. Walter: each model's own mapping, "
+             f"sqrt(2/(p+2)) for a half-vector lobe (blinnphong), sqrt(2/(4p+2)) for a "
+             f"mirror-direction lobe (phong: cos^p(2 theta_h) ~ cos^(4p)(theta_h)), the "
+             f"refracted lobe's equivalent for glossydielectric. Table as CSV: "
+             f"<a href='{html.escape(m['csv'])}'>{html.escape(m['csv'])}</a>.</p>"]
+    if image:
+        parts.append(
+            f"<p>Image-weighted fit: the same least squares over the {image['n_directions']} "
+            f"direction pairs this experiment's image sees ({html.escape(image['scene'])}: "
+            f"one ray per pixel, {image['samples_per_pixel']} light samples at each first hit "
+            f"on the object, weighted by radiance / pdf; theta_i quartiles "
+            f"{', '.join(f'{v:.0f}' for v in image['theta_i_deg'])} deg, theta_o "
+            f"{', '.join(f'{v:.0f}' for v in image['theta_o_deg'])} deg).</p>")
     if m.get("int_ior") is None:  # the reasons below are the reflection lobes'
         parts.append(
-            "<p>Why the fit need not equal Walter's sqrt(2/(p+2)): Walter matches the "
-            "Blinn-Phong <i>distribution</i> of half vectors to Beckmann's D(h). A fit of whole "
-            "BRDFs also sees the microfacet factor G / (4 cos_i cos_o) and the coupling of a "
-            "microfacet lobe's height to its width (D ~ 1/alpha^2), which pull the fitted alpha "
-            "up; Phong's lobe around the mirror direction is about twice as narrow in theta_h "
-            "(cos^p(2 theta_h) at normal incidence), which pulls it down.</p>")
+            "<p>Why the grid fit lies above Walter's: the grid weighs every direction up to "
+            "80&deg; alike, and at oblique angles an F = 1 microfacet lobe's f cos grows as "
+            "D G / (4 cos theta_i) while the empirical lobes' albedo falls as cos theta_i "
+            "(Phong) or about cos^2 theta_i (Blinn-Phong): their normalizations are exact at "
+            "normal incidence only. The fit widens alpha to lower the microfacet peak there. "
+            "The image-weighted fit sees the directions the image sees instead.</p>")
     parts.extend(_figure(f) for f in m["figures"])
-    parts.append(_table(["p", "Walter alpha"] + [f"fit {k} (vs Walter)" for k in keys], rows))
+    head = ["p"]
+    for k in keys:
+        head += [f"Walter {k.split('/')[0]}", f"grid fit {k} (vs Walter)"]
+        if image:
+            head.append(f"image-weighted fit {k} (vs Walter)")
+    parts.append(_table(head, rows))
     return "\n".join(parts)
 
 

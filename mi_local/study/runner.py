@@ -38,7 +38,6 @@ with the same seeds gives the same pixels bit for bit.
 
 from __future__ import annotations
 
-import math
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
@@ -49,6 +48,7 @@ import numpy as np
 from mi_local import metrics
 from mi_local.render import pass_seed, render, render_once, timed_render, warm_up
 from mi_local.study import brdf, convergence, scenes
+from mi_local.study import mapping as mapping_mod
 from mi_local.study.cache import RenderCache, make_key
 from mi_local.study.spec import Budget, Experiment, FittedAlpha, Group, Pair, Setup
 from mi_local.versions import versions
@@ -69,7 +69,8 @@ class Job:
     batch: int = -1  # ladder jobs of one batch are rendered pass by pass in turn
 
 
-CONVERGED_SEED = 0
+CONVERGED_SEEDS = (0, 1)  # each converged image: two independent halves of ref_spp / 2
+CONVERGED_SEED = CONVERGED_SEEDS[0]
 MAX_REPEATS = 64  # a pass is repeated at most this often to fill the timing target
 SCENES_KEPT = 12  # loaded scenes kept at once (least recently used go first)
 WARM_SEED = 12345
@@ -193,9 +194,12 @@ class Runner:
             for pair in group.pairs:
                 keys = []
                 for setup in (pair.empirical, pair.reference):
-                    key, skey = render_key(setup, b, b.ref_spp, CONVERGED_SEED)
-                    converged.setdefault(key, Job(key, setup, skey, b.ref_spp, CONVERGED_SEED,
-                                                  "converged", exp.name))
+                    for key, seed in zip(self._converged_keys(setup), CONVERGED_SEEDS,
+                                         strict=True):
+                        converged.setdefault(key, Job(key, setup, render_key(
+                            setup, b, b.half_spp(), seed)[1], b.half_spp(), seed, "converged",
+                            exp.name))
+                    key = self._converged_key(setup)  # the first half names the image
                     targets.setdefault(key, {key})
                     keys.append(key)
                 targets[keys[0]].add(keys[1])  # the empirical ladder also meets the physical
@@ -205,7 +209,7 @@ class Runner:
             for pair in group.pairs:
                 for k in range(group.seed_count(b)):
                     for setup in (pair.empirical, pair.reference):
-                        conv, skey = render_key(setup, b, b.ref_spp, CONVERGED_SEED)
+                        conv, skey = render_key(setup, b, b.half_spp(), CONVERGED_SEED)
                         tk = tuple(sorted(targets[conv]))
                         key = ladder_key(setup, b, k, tk)
                         self._ladder_keys[conv, k] = key
@@ -379,27 +383,9 @@ class Runner:
     # --------------------------------------------------------- BRDF space
 
     def fit_mapping(self, exp: Experiment) -> dict:
-        spec = exp.mapping
-        ps = sorted({float(p) for p in spec.ps} | {
-            float(v.p) for g in exp.groups for pair in g.pairs
-            for s in (pair.empirical, pair.reference) for v in s.params.values()
-            if isinstance(v, FittedAlpha)})
-        fields = {"mapping": 2, "models": list(spec.models), "dists": list(spec.distributions),
-                  "ps": ps, "grid": list(self.budget.fit_grid), "alphas": self.budget.fit_alphas,
-                  "variant": _variant(), "versions": versions()}
-        if spec.int_ior is not None:  # reflection-only keys stay as they were
-            fields["int_ior"] = spec.int_ior
-        key = make_key(fields)
-        hit = self.cache.load(key)
-        if hit is not None:
-            return hit[1]["mapping"]
+        """The experiment's exponent -> alpha fits (:func:`mi_local.study.mapping.fit`)."""
         self._set_desc(f"{exp.name}: fitting exponent -> alpha")
-        t0 = time.perf_counter()
-        mapping = brdf.fit_mapping(spec.models, spec.distributions, ps, self.budget.fit_grid,
-                                   self.budget.fit_alphas, int_ior=spec.int_ior)
-        mapping["seconds"] = time.perf_counter() - t0
-        self.cache.store(key, np.zeros(1, np.float32), {"mapping": mapping})
-        return mapping
+        return mapping_mod.fit(exp, self.budget, self.cache, _variant())
 
     # ---------------------------------------------------------- the whole
 
@@ -420,16 +406,20 @@ class Runner:
                 images[job.key] = self.render(job)
             else:
                 batches.setdefault(job.batch, []).append(job)
-        converged = {k: v[0] for k, v in images.items()}
+        converged = {}
+        for job in jobs:  # each converged image is the mean of its two halves
+            if job.role == "converged" and job.seed == CONVERGED_SEED:
+                converged[job.key] = self._converged(job.setup, images)[0]
         for batch in batches.values():
             images.update(self.render_ladders(batch, converged))
         self._scenes.clear()
         self._current.clear()
         measured = Measured(exp, self.budget, {"name": exp.name, "title": exp.title,
-                                  "description": exp.description, "budget": self.budget.name,
+                                  "description": exp.description, "question": exp.question,
+                                  "budget": self.budget.name,
                                   "groups": [], "brdf": [], "figures": []})
         for group in exp.groups:
-            section, converged, same_time = self._reduce_group(exp, group, images)
+            section, converged, same_time = self._reduce_group(exp, group, images, mapping)
             measured.section["groups"].append(section)
             measured.converged[group.name] = converged
             measured.equal_time[group.name] = same_time
@@ -463,7 +453,8 @@ class Runner:
         hit = self.cache.load(make_key({"compile": skey}))
         return hit[1].get("compile_seconds") if hit else None
 
-    def _reduce_group(self, exp: Experiment, group: Group, images: dict
+    def _reduce_group(self, exp: Experiment, group: Group, images: dict,
+                      mapping: dict | None = None
                       ) -> tuple[dict, list[tuple[np.ndarray, np.ndarray]], list[tuple]]:
         out = {"name": group.name, "title": group.title, "sweep": group.sweep,
                "overlay": group.overlay, "note": group.note, "pairs": []}
@@ -475,66 +466,75 @@ class Runner:
             fitted = self._fitted.get((exp.name, group.name, pair.name))
             if fitted is not None:
                 self._set_desc(f"{exp.name}: image-space fit {pair.name}")
-                numbers["mapping"] = self.three_mappings(pair, *fitted, emp, ref)
+                numbers["mapping"] = self.three_mappings(
+                    pair, *fitted, mapping or {}, self._converged(pair.empirical, images)[2],
+                    self._converged(pair.reference, images)[2], ref)
             out["pairs"].append(numbers)
             converged.append((emp, ref))
             equal_time.append(same_time)
             self.tick()
         return out, converged, equal_time
 
-    def three_mappings(self, pair: Pair, name: str, fitted: FittedAlpha,
-                       target: np.ndarray, weight: np.ndarray) -> dict:
-        """The reference's roughness three ways (Walter's, the BRDF-space fit, the image-space
-        fit: golden section on log alpha from the smaller of the two mappings / 2.5 to the
-        larger x 2.5, minimising the bias against the empirical converged image
-        ``target``; one of the mappings itself when the search, at fewer spp, found
-        nothing closer), with the bias at each. A bias is
-        :func:`~mi_local.study.convergence.cross_relmse` of two renders with fixed seeds
-        (the renders' own noise cancels), the same seeds for all three, relative to
-        ``weight``, the pair's converged physical image: so the bias at the BRDF fit is
-        the pair's own relMSE bias, in the same direction, and the three are comparable.
-        Cached."""
+    def three_mappings(self, pair: Pair, name: str, fitted: FittedAlpha, mapping: dict,
+                       emp_halves: tuple[np.ndarray, np.ndarray],
+                       ref_halves: tuple[np.ndarray, np.ndarray], weight: np.ndarray) -> dict:
+        """The reference's roughness at every mapping (:func:`mi_local.study.mapping.compare`):
+        the model's own Walter mapping, the BRDF-space grid fit (the pair's own alpha:
+        its bias is the pair's ``bias_sq``), the image-weighted BRDF fit where the
+        experiment has one, and the image-space fit, each with its squared bias relative
+        to ``weight``, the pair's physical converged image. Cached."""
         b = self.budget
         fit_spp, bias_spp = max(2, b.ladder_max // 32), max(8, b.ladder_max // 8)
-        conv, skey = render_key(pair.reference, b, b.ref_spp, CONVERGED_SEED)
-        key = make_key({"three_mappings": 3, "reference": conv, "parameter": name,
+        conv, skey = render_key(pair.reference, b, b.half_spp(), CONVERGED_SEED)
+        alphas = {"walter": float(brdf.walter_alpha(fitted.model, fitted.p,
+                                                    mapping.get("eta"))),
+                  "brdf_fit": float(pair.reference.params[name])}
+        if "image_weighted" in mapping:
+            alphas["brdf_image"] = brdf.mapping_alpha(
+                {"p": mapping["p"], "fits": mapping["image_weighted"]["fits"]}, fitted.model,
+                fitted.distribution, fitted.p)
+        key = make_key({"mappings": 4, "reference": conv, "parameter": name,
                         "empirical": self._converged_key(pair.empirical),
-                        "spp": [fit_spp, bias_spp], "iters": IMAGE_FIT_ITERS})
+                        "spp": [fit_spp, bias_spp], "iters": IMAGE_FIT_ITERS,
+                        "alphas": alphas})
         hit = self.cache.load(key)
         if hit is not None:
             return hit[1]["mapping"]
         job = Job(conv, pair.reference, skey, 0, 0, "fit", "")
+        e1, e2 = emp_halves
 
-        def bias_at(alpha: float, spp: int) -> float:
+        def terms_at(alpha: float, spp: int) -> np.ndarray:
             j = replace(job, setup=replace(pair.reference,
                                            params={**pair.reference.params, name: alpha}))
             scene = self._scene(j)
             self._apply(j, scene)
-            return convergence.cross_relmse(render_once(scene, spp, FIT_SEEDS[0]),
-                                            render_once(scene, spp, FIT_SEEDS[1]), target,
-                                            weight)
+            return convergence.bias_terms(e1, render_once(scene, spp, FIT_SEEDS[0]), e2,
+                                          render_once(scene, spp, FIT_SEEDS[1]), weight)
 
-        a_brdf, a_walter = float(pair.reference.params[name]), float(brdf.walter_alpha(fitted.p))
-        lo = math.log(min(a_brdf, a_walter) / 2.5)  # the bracket holds both mappings
-        hi = math.log(max(a_brdf, a_walter) * 2.5)
-        x, seen = convergence.golden_section(lambda la: bias_at(math.exp(la), fit_spp), lo, hi,
-                                             IMAGE_FIT_ITERS)
-        found = {"alpha": math.exp(x), "bias": bias_at(math.exp(x), bias_spp)}
-        brdf_fit = {"alpha": a_brdf, "bias": bias_at(a_brdf, bias_spp)}
-        walter = {"alpha": a_walter, "bias": bias_at(a_walter, bias_spp)}
-        # the best image is the best alpha evaluated: the two mappings are candidates too
-        found = dict(min((found, brdf_fit, walter), key=lambda m: m["bias"]))
+        own = convergence.bias_terms(e1, ref_halves[0], e2, ref_halves[1], weight)
         out = {"parameter": name, "model": fitted.model, "distribution": fitted.distribution,
-               "p": fitted.p, "bias_spp": bias_spp, "search_spp": fit_spp,
-               "walter": walter, "brdf_fit": brdf_fit,
-               "image_fit": {**found, "bracket": [math.exp(lo), math.exp(hi)],
-                             "evaluations": len(seen)}}
-        out["best"] = min(("walter", "brdf_fit", "image_fit"), key=lambda m: out[m]["bias"])
+               "p": fitted.p, **mapping_mod.compare(alphas, terms_at, own, fit_spp, bias_spp,
+                                                    IMAGE_FIT_ITERS)}
         self.cache.store(key, np.zeros(1, np.float32), {"mapping": out})
         return out
 
+    def _converged_keys(self, setup: Setup) -> tuple[str, str]:
+        """The keys of a setup's two converged halves (seeds CONVERGED_SEEDS)."""
+        b = self.budget
+        return tuple(render_key(setup, b, b.half_spp(), seed)[0]  # type: ignore[return-value]
+                     for seed in CONVERGED_SEEDS)
+
+    def _converged(self, setup: Setup, images: dict) -> tuple[np.ndarray, dict,
+                                                               tuple[np.ndarray, np.ndarray]]:
+        """(the converged image = the mean of its halves, meta, (half 1, half 2))."""
+        (h1, m1), (h2, m2) = (images[k] for k in self._converged_keys(setup))
+        mean = (0.5 * (h1.astype(np.float64) + h2)).astype(np.float32)
+        return mean, {**m1, "seconds": m1["seconds"] + m2["seconds"],
+                      "spp": m1["spp"] + m2["spp"]}, (h1, h2)
+
     def _converged_key(self, setup: Setup) -> str:
-        return render_key(setup, self.budget, self.budget.ref_spp, CONVERGED_SEED)[0]
+        """The key that names a setup's converged image: its first half's."""
+        return self._converged_keys(setup)[0]
 
     def _ladders(self, setup: Setup, images: dict, seeds: int) -> list[tuple[np.ndarray, dict]]:
         conv = self._converged_key(setup)
@@ -544,8 +544,10 @@ class Runner:
                      ) -> tuple[dict, np.ndarray, np.ndarray, tuple]:
         b = self.budget
         ekey, rkey = self._converged_key(pair.empirical), self._converged_key(pair.reference)
-        emp, emp_meta = images[ekey]
-        ref, ref_meta = images[rkey]
+        emp, emp_meta, (e1, e2) = self._converged(pair.empirical, images)
+        ref, ref_meta, (r1, r2) = self._converged(pair.reference, images)
+        # e1, r1 share a seed, e2, r2 another: independent pairs, common random numbers
+        bias_sq = convergence.bias_sq(e1, r1, e2, r2, ref)
         la = self._ladders(pair.empirical, images, seeds)
         lb = self._ladders(pair.reference, images, seeds)
         e_own = [m["relmse"][ekey] for _, m in la]
@@ -565,7 +567,8 @@ class Runner:
                                    [m["times"] for _, m in lb], e_ref, bias,
                                    float(noise), unbiased=unbiased, timing=timing,
                                    pass_emp=[m["pass_seconds"] for _, m in la],
-                                   pass_ref=[m["pass_seconds"] for _, m in lb])
+                                   pass_ref=[m["pass_seconds"] for _, m in lb],
+                                   bias_sq=bias_sq)
         # equal time: the reference at the middle rung, the empirical rung nearest in time
         m = len(ladder) // 2
         t_budget = conv["time_ref"][m]
@@ -578,7 +581,7 @@ class Runner:
         numbers = {"name": pair.name, "x": pair.x, "empirical": pair.empirical.label,
                    "reference": pair.reference.label, "params_empirical": dict(
                        pair.empirical.params), "params_reference": dict(pair.reference.params),
-                   "metrics": numbers, "convergence": conv,
+                   "metrics": numbers, "convergence": conv, "bias_sq": bias_sq,
                    "speed_ratio": conv["speed_ratio"],
                    "converged_seconds": {"empirical": emp_meta["seconds"],
                                          "reference": ref_meta["seconds"]},

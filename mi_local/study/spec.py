@@ -34,6 +34,10 @@ class Budget:
         """The rungs' spp: 1, 2, 4, ..., ladder_max."""
         return [2**k for k in range(int(math.log2(self.ladder_max)) + 1)]
 
+    def half_spp(self) -> int:
+        """spp of each of a converged image's two independent halves (ref_spp in all)."""
+        return max(1, self.ref_spp // 2)
+
     def passes(self) -> list[int]:
         """The progressive passes 1, 1, 2, 4, ...: after pass i the image holds ladder()[i] spp."""
         rungs = self.ladder()
@@ -123,12 +127,16 @@ class MappingFit:
 
     ``int_ior``: for a transmissive model (``glossydielectric``), the interior index
     (a number or a name of Mitsuba's table); the fit is then to ``roughdielectric`` of
-    that index, over reflected and refracted directions (:mod:`mi_local.study.brdf`)."""
+    that index, over reflected and refracted directions (:mod:`mi_local.study.brdf`).
+    ``image_weighted``: a second fit, weighted by the directions the image sees."""
 
     models: Sequence[str] = ("phong", "blinnphong")
     distributions: Sequence[str] = ("beckmann", "ggx")
     ps: Sequence[float] = tuple(float(p) for p in np.geomspace(1, 1e4, 17))
     int_ior: float | str | None = None
+    #: fit also over the direction pairs the experiment's own image sees (the first mapped
+    #: pair's physical scene: :func:`mi_local.study.brdf.image_directions`), reflection only
+    image_weighted: bool = False
 
 
 @dataclass(frozen=True)
@@ -154,6 +162,9 @@ class Experiment:
     title: str
     description: str = ""
     groups: list[Group] = field(default_factory=list)
+    #: the question the experiment answers (the report opens its section with it and
+    #: with the answer :mod:`mi_local.study.findings` generates from the numbers)
+    question: str = ""
     brdf: list[BRDFPlots] = field(default_factory=list)
     mapping: MappingFit | None = None
     tables: list[Table] = field(default_factory=list)

@@ -1,0 +1,351 @@
+"""The report's findings, generated from its numbers: a sentence per group, the summary
+rows, and per experiment the answer to its question.
+
+Plain text only (no markup: the report escapes it, results.json stores it as is).
+Squared biases are the pairs' ``bias_sq`` (:func:`mi_local.study.convergence.bias_sq`):
+a value, its 95 % interval and the verdict of the equivalence test against
+:data:`~mi_local.study.convergence.EQUIVALENCE_MARGIN`. Mappings are named the best
+only when they win outside their paired intervals; otherwise they tie.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mi_local.study.convergence import EQUIVALENCE_MARGIN, TARGET
+
+MAPPINGS = {"walter": "the model's own Walter mapping", "brdf_fit": "the BRDF-space grid fit",
+            "brdf_image": "the image-weighted BRDF fit", "image_fit": "the image-space fit"}
+
+
+def fmt_t(t) -> str:
+    """A time in us, ms, s or min ("never" for None or non-finite)."""
+    if t is None or not (isinstance(t, float) and math.isfinite(t)):
+        return "never"
+    if t < 1e-3:
+        return f"{t * 1e6:.0f} us"
+    if t < 1:
+        return f"{t * 1e3:.3g} ms"
+    if t < 120:
+        return f"{t:.3g} s"
+    return f"{t / 60:.3g} min"
+
+
+def _n(v: float) -> str:
+    return "0" if v == 0 else f"{v:.2g}"
+
+
+def _iv(sq: dict) -> str:
+    """A squared bias with its interval: 0.012 [0.010, 0.014]."""
+    if sq["low"] == sq["high"]:
+        return _n(sq["value"])
+    return f"{_n(sq['value'])} [{_n(sq['low'])}, {_n(sq['high'])}]"
+
+
+def _span(values: list[float]) -> str:
+    lo, hi = min(values), max(values)
+    return f"{lo:.2g}" if f"{lo:.2g}" == f"{hi:.2g}" else f"{lo:.2g} to {hi:.2g}"
+
+
+def _join(names: list[str]) -> str:
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def _where(pair: dict, sweep: str | None) -> str:
+    return f"{sweep} = {pair['x']:g}" if sweep and pair.get("x") is not None else pair["name"]
+
+
+# ------------------------------------------------------------ per group
+
+
+def mapping_finding(group: dict) -> str | None:
+    """Which roughness mapping brings the physical image closest (None: unmapped)."""
+    pairs = [p for p in group["pairs"] if "mapping" in p]
+    if not pairs:
+        return None
+    parts = []
+    for p in pairs:
+        m = p["mapping"]
+        tied = m.get("tied", [m["best"]])
+        at = _where(p, group["sweep"])
+        if len(tied) == 1:
+            parts.append(f"at {at} {MAPPINGS[tied[0]]} is closest, squared bias "
+                         f"{_iv(m[tied[0]]['bias_sq'])}")
+        else:
+            parts.append(f"at {at} a tie between {_join([MAPPINGS[k] for k in tied])}")
+    spans = [f"{MAPPINGS[k].replace('the ', '', 1)} {_span([p['mapping'][k]['bias'] for p in pairs])}"
+             for k in MAPPINGS if all(k in p["mapping"] for p in pairs)]
+    return "closest mapping: " + "; ".join(parts) + " (squared bias by mapping: " + \
+        ", ".join(spans) + ")"
+
+
+def _speed_finding(group: dict) -> str:
+    ratios = [p["speed_ratio"] for p in group["pairs"] if "speed_ratio" in p]
+    if len(ratios) != 1:
+        return ""
+    r = ratios[0]
+    return (f"; time ratio at equal spp {r['value']:.3f} [{r['low']:.3f}, {r['high']:.3f}]: "
+            f"{r['verdict']}")
+
+
+def finding(group: dict) -> str:
+    """One sentence about a group, generated from its numbers."""
+    mapped = mapping_finding(group)
+    text = _finding(group)
+    return f"{mapped}; at the BRDF-space grid fit: {text}" if mapped else text
+
+
+def _verdicts(group: dict) -> str:
+    """The squared-bias verdicts of a group's pairs, in words."""
+    pairs = group["pairs"]
+    by = {v: [p for p in pairs if p["bias_sq"]["verdict"] == v]
+          for v in ("agrees", "differs", "undecided")}
+    if len(by["agrees"]) == len(pairs):
+        return (f"agrees: squared relative bias {_span([p['bias_sq']['high'] for p in pairs])} "
+                f"at most (95 % upper bounds), within the margin {EQUIVALENCE_MARGIN:g} by "
+                f"an equivalence test")
+    parts = []
+    for v, word in (("differs", "differs"), ("undecided", "undecided"), ("agrees", "agrees")):
+        if by[v]:
+            where = ", ".join(f"{_where(p, group['sweep'])} {_iv(p['bias_sq'])}" for p in by[v])
+            parts.append(f"{word} at {where}" if len(pairs) > 1 else
+                         f"{word}: squared relative bias {_iv(by[v][0]['bias_sq'])}")
+    return "; ".join(parts) + f" (margin {EQUIVALENCE_MARGIN:g})"
+
+
+def _finding(group: dict) -> str:
+    pairs = group["pairs"]
+    conv = [p["convergence"] for p in pairs]
+    biases = [c["bias"] for c in conv]
+    if group["overlay"]:
+        times = [(c["time_to_target"], p["empirical"]) for c, p in zip(conv, pairs, strict=True)]
+        reach = sorted((t, n) for t, n in times if t is not None)
+        never = [n for t, n in times if t is None]
+        if not reach:
+            return "no strategy reaches 1% relMSE: " + ", ".join(never)
+        # a strategy whose every equal-time row is a tie with the reference strategy is
+        # not declared slower or faster than it, whatever its time to 1% says
+        reference = pairs[0].get("reference", "the reference")
+        tied = {p["empirical"] for c, p in zip(conv, pairs, strict=True)
+                if p["empirical"] != reference and c.get("equal_time")
+                and all(r["winner"] == "tie" for r in c["equal_time"])}
+        extrapolated = {p["empirical"] for c, p in zip(conv, pairs, strict=True)
+                        if c.get("time_to_target_extrapolated")}
+        best_t, best = reach[0]
+        parts = [f"{best} reaches 1% relMSE first ({fmt_t(best_t)}"
+                 + (", extrapolated" if best in extrapolated else "") + ")"]
+        for t, n in reach[1:]:
+            ratio = t / best_t
+            parts.append(f"{n} {ratio:.2f}x its time" if ratio < 10 else
+                         f"{n} {ratio:.3g}x its time")
+            parts[-1] += ((" (extrapolated)" if n in extrapolated else "")
+                          + (f" (a tie with {reference} at every equal time)" if n in tied
+                             else ""))
+        if never:
+            parts.append("not converging at a usable rate within the budget: " + ", ".join(never))
+        return "; ".join(parts)
+    has_sq = all("bias_sq" in p for p in pairs)
+    if all(b == 0 for b in biases):
+        return ("identical pixels: relMSE exactly 0 at convergence, squared bias exactly 0, "
+                "curves on top of each other" + _speed_finding(group))
+    if has_sq:
+        text = _verdicts(group)
+        if all(p["bias_sq"]["verdict"] == "agrees" for p in pairs):
+            return text
+    elif not any(c["bias_significant"] for c in conv):
+        return (f"agrees within Monte Carlo noise (max relMSE {max(biases):.2g} <= 3x the "
+                f"noise floor)")
+    else:
+        xs = [p["x"] for p in pairs]
+        if len(pairs) > 1 and all(x is not None for x in xs):
+            lo, hi = int(np.argmin(biases)), int(np.argmax(biases))
+            text = (f"bias relMSE {biases[lo]:.2g} at {group['sweep']}={xs[lo]:g} to "
+                    f"{biases[hi]:.2g} at {group['sweep']}={xs[hi]:g}")
+        else:
+            text = f"bias relMSE {biases[0]:.2g}"
+    level = [max(p["bias_sq"]["value"], 0.0) if has_sq else b
+             for p, b in zip(pairs, biases, strict=True)]
+    ok = [p["x"] if p["x"] is not None else p["name"] for p, b in zip(pairs, level, strict=True)
+          if b < TARGET]
+    if not ok:
+        text += "; never reaches 1% relMSE (the bias floor alone is above it)"
+    elif len(ok) < len(pairs):
+        text += "; reaches 1% relMSE only at " + (f"{group['sweep']} " if group["sweep"]
+                                                   else "") + ", ".join(
+            f"{x:g}" if isinstance(x, float) else str(x) for x in ok)
+    else:
+        t = max(c["time_to_target"] or math.inf for c in conv)
+        text += f"; reaches 1% relMSE within {fmt_t(t if math.isfinite(t) else None)}"
+    stops = [c["time_stops_improving"] for c in conv if c["time_stops_improving"]]
+    if stops:
+        span = (fmt_t(min(stops)) if min(stops) == max(stops)
+                else f"{fmt_t(min(stops))}-{fmt_t(max(stops))}")
+        text += f"; stops improving after {span}"
+    return text
+
+
+def summary_rows(sections: list[dict]) -> list[dict]:
+    rows = []
+    for sec in sections:
+        for g in sec["groups"]:
+            conv = [p["convergence"] for p in g["pairs"]]
+            biases = [c["bias"] for c in conv]
+            times = [c["time_to_target"] for c in conv]
+            mapped = [p["mapping"] for p in g["pairs"] if "mapping" in p]
+            rows.append({
+                "experiment": sec["name"], "group": g["name"], "title": g["title"],
+                "bias_min": min(biases), "bias_max": max(biases),
+                "bias_sq": [p["bias_sq"] for p in g["pairs"] if "bias_sq" in p],
+                # a sweep reaches 1% when its slowest step does; a set of strategies
+                # when its fastest one does (the rule stated under the summary table)
+                "time_to_1pct": (min((t for t in times if t is not None), default=None)
+                                 if g["overlay"] else
+                                 None if any(t is None for t in times) else max(times)),
+                "time_to_1pct_all": times,
+                "best_mapping": [m["best"] for m in mapped],
+                "tied_mappings": [m.get("tied", [m["best"]]) for m in mapped],
+                "bias_best": [m[m["best"]]["bias"] for m in mapped],
+                "finding": finding(g),
+            })
+    return rows
+
+
+# ------------------------------------------------------------ per experiment
+
+
+def _pairs(sec: dict, **match) -> list[tuple[dict, dict]]:
+    """(group, pair) of ``sec`` whose group name contains every value of ``match``."""
+    return [(g, p) for g in sec["groups"] for p in g["pairs"]
+            if all(v in g["name"] for v in match.values())]
+
+
+def _compare(a: dict, b: dict) -> int:
+    """-1: squared bias ``a`` below ``b`` outside both intervals; 1: above; 0: a tie."""
+    if a["high"] < b["low"]:
+        return -1
+    if a["low"] > b["high"]:
+        return 1
+    return 0
+
+
+def _ngan_answer(sec: dict) -> str:
+    """Half-vector against mirror-direction lobes at their own Walter roughness, and the
+    classic normalizations against the energy-normalized ones (phong_vs_microfacet)."""
+    rows = []  # (dist, kind, p, blinnphong's, phong's) squared bias at the own Walter alpha
+    for g, bp in _pairs(sec, model="blinnphong_energy"):
+        twin = [p for h, p in _pairs(sec, model=g["name"].replace("blinnphong", "phong", 1))
+                if p["x"] == bp["x"] and h["name"].startswith("phong_")]
+        if twin and "mapping" in bp and "mapping" in twin[0]:
+            rows.append((g["name"], bp["x"], bp["mapping"]["walter"]["bias_sq"],
+                         twin[0]["mapping"]["walter"]["bias_sq"]))
+    sentences = []
+    if rows:
+        c = [_compare(b, p) for _, _, b, p in rows]
+        better, worse, tie = c.count(-1), c.count(1), c.count(0)
+        verdict = ("Yes" if better > worse and better >= tie else
+                   "No" if worse > better and worse >= tie else "Not decided")
+        sentences.append(
+            f"{verdict}: at each model's own Walter roughness the energy-normalized "
+            f"Blinn-Phong's squared relative bias against the microfacet models is "
+            f"{_span([b['value'] for _, _, b, _ in rows])} and Phong's "
+            f"{_span([p['value'] for _, _, _, p in rows])}; Blinn-Phong is closer at {better} "
+            f"of {len(rows)} (distribution, reference, exponent) cases, farther at {worse} "
+            f"and tied within the 95 % intervals at {tie}.")
+    classic = [p for g, p in _pairs(sec, model="blinnphong_classic_conductor")]
+    energy = [p for g, p in _pairs(sec, model="blinnphong_energy_conductor")]
+    if classic and energy:
+        differs = sum(p["bias_sq"]["verdict"] == "differs" for p in classic)
+        lo_c = min(p["bias_sq"]["low"] for p in classic)
+        hi_e = max(p["bias_sq"]["high"] for p in energy)
+        text = (f"The classic Blinn-Phong differs from the F = 1 roughconductor at {differs} of "
+                f"{len(classic)} exponents (squared bias "
+                f"{_span([p['bias_sq']['value'] for p in classic])}), the same lobe energy-"
+                f"normalized by (p+8)/(8 pi) reaches {_span([p['bias_sq']['value'] for p in energy])}")
+        if differs == len(classic) and lo_c > hi_e:
+            text += (": what separates it from the microfacet model is its missing (p+8)/8 "
+                     "normalization, not the shape of its lobe.")
+        else:
+            text += "."
+        sentences.append(text)
+    classic_p = [p for g, p in _pairs(sec, model="phong_classic_conductor")
+                 if g["name"].startswith("phong_")]
+    if classic_p:
+        differs = sum(p["bias_sq"]["verdict"] == "differs" for p in classic_p)
+        sentences.append(f"The classic Phong differs at {differs} of {len(classic_p)} exponents "
+                         f"(squared bias {_span([p['bias_sq']['value'] for p in classic_p])}).")
+    return " ".join(sentences) or _generic_answer(sec)
+
+
+def _mapping_answer(sec: dict) -> str:
+    """A transmissive pair at its own mapping and at the fits (glossy_refraction)."""
+    pairs = [p for g in sec["groups"] for p in g["pairs"] if "mapping" in p]
+    if not pairs:
+        return _generic_answer(sec)
+    verdicts = [p["bias_sq"]["verdict"] for p in pairs]
+    agree = verdicts.count("agrees")
+    walter = [p["mapping"]["walter"]["bias_sq"] for p in pairs]
+    grid = [p["bias_sq"] for p in pairs]
+    head = ("Yes" if agree == len(pairs) else "No" if verdicts.count("differs") == len(pairs)
+            else "Partly")
+    ps = ", ".join(f"{p['x']:g}" for p in pairs)
+    return (f"{head}: at the BSDF-space fit the squared relative bias is "
+            f"{', '.join(_iv(s) for s in grid)} over p = "
+            f"{ps} ({agree} of {len(pairs)} agree within "
+            f"the margin {EQUIVALENCE_MARGIN:g}); at the model's own Walter mapping it is "
+            f"{', '.join(_iv(s) for s in walter)}.")
+
+
+def _gradient_answer(sec: dict) -> str:
+    """fit_by_gradient: the fitted exponent against phong's own Walter exponent."""
+    for t in sec.get("tables", []):
+        rows = (t.get("numbers") or {}).get("forward") if isinstance(t.get("numbers"),
+                                                                     dict) else None
+        if rows:
+            ratios = [r["fitted_p"] / r["walter_p"] for r in rows if r["walter_p"] > 0]
+            conductor = [r["fitted_p"] / r["walter_p"] for r in rows
+                         if r["reference"] == "roughconductor" and r["walter_p"] > 0]
+            text = (f"The exponent gradient descent finds is {_span(ratios)} times phong's own "
+                    f"Walter exponent (2/alpha^2 - 2)/4 over {len(ratios)} targets")
+            if conductor:
+                text += f" ({_span(conductor)} against roughconductor)"
+            return text + "."
+    return _generic_answer(sec)
+
+
+def _generic_answer(sec: dict) -> str:
+    """The groups' verdicts counted, with the extreme squared biases; else the tables."""
+    pairs = [(g, p) for g in sec["groups"] if not g["overlay"] for p in g["pairs"]
+             if "bias_sq" in p]
+    overlays = [g for g in sec["groups"] if g["overlay"]]
+    sentences = []
+    if pairs:
+        if all(p["bias_sq"]["value"] == 0 and p["bias_sq"]["high"] == 0 for _, p in pairs):
+            sentences.append(f"Yes: the squared relative bias is exactly 0 at all {len(pairs)} "
+                             "pairs, identical pixels (agrees).")
+        else:
+            count = {v: sum(p["bias_sq"]["verdict"] == v for _, p in pairs)
+                     for v in ("agrees", "differs", "undecided")}
+            lo = min(pairs, key=lambda gp: gp[1]["bias_sq"]["value"])
+            hi = max(pairs, key=lambda gp: gp[1]["bias_sq"]["value"])
+            sentences.append(
+                f"Of {len(pairs)} pairs, {count['agrees']} agree within the margin "
+                f"{EQUIVALENCE_MARGIN:g}, {count['differs']} differ and {count['undecided']} "
+                f"are undecided; the squared relative bias runs from {_iv(lo[1]['bias_sq'])} "
+                f"({lo[1]['name']}) to {_iv(hi[1]['bias_sq'])} ({hi[1]['name']}).")
+    for g in overlays:
+        sentences.append(f"{g['title']}: {_finding(g)}.")
+    if not sentences:
+        titles = [t["title"] for t in sec.get("tables", [])]
+        return ("The tables below answer it: " + "; ".join(titles) + ".") if titles else ""
+    return " ".join(sentences)
+
+
+ANSWERS = {"phong_vs_microfacet": _ngan_answer, "glossy_refraction": _mapping_answer,
+           "fit_by_gradient": _gradient_answer}
+
+
+def answer(sec: dict) -> str:
+    """The answer to the section's question, in plain sentences from its numbers."""
+    return ANSWERS.get(sec["name"], _generic_answer)(sec)
