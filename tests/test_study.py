@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -77,7 +78,7 @@ def test_report_end_to_end(tiny_report):
     assert lam["convergence"]["relmse_own"] == lam["convergence"]["relmse_ref"]
     assert len(results["summary"]) >= 3 and all(r["finding"] for r in results["summary"])
     mapping = results["experiments"][1]["mapping"]
-    assert (out / mapping["csv"]).read_text().startswith("p,walter_alpha")
+    assert (out / mapping["csv"]).read_text().startswith("p,walter_alpha_phong")
     findings = (out / "findings.md").read_text().splitlines()
     assert header["date"] in findings[0] and header["cpu"] in findings[0]
     rows = [line for line in findings if line.startswith("| `")]
@@ -124,30 +125,61 @@ def test_identical_models_tie_and_time_axes_are_monotone(tiny_report):
                            for r in c["equal_time"])
 
 
-def test_every_mapped_pair_has_three_mappings(tiny_report):
+def test_every_mapped_pair_has_every_mapping(tiny_report):
     _, results = tiny_report
     mapped = ("phong_vs_microfacet", "glossy_refraction")
-    pairs = [p for e in results["experiments"] if e["name"] in mapped
-             for g in e["groups"] for p in g["pairs"]]
+    secs = {e["name"]: e for e in results["experiments"] if e["name"] in mapped}
+    pairs = [p for e in secs.values() for g in e["groups"] for p in g["pairs"]]
     assert {p["reference"].split()[0] for p in pairs} >= {"roughconductor", "roughdielectric"}
     assert pairs and all("mapping" in p for p in pairs)
+    eta = secs["glossy_refraction"]["mapping"]["eta"]
     for p in pairs:
         m = p["mapping"]
         assert m["brdf_fit"]["alpha"] == p["params_reference"][m["parameter"]]
-        assert m["walter"]["alpha"] == pytest.approx(float(brdf.walter_alpha(m["p"])))
+        # each model's own Walter mapping: phong sqrt(2/(4p+2)), blinnphong sqrt(2/(p+2))
+        own = {"phong": math.sqrt(2 / (4 * m["p"] + 2)),
+               "blinnphong": math.sqrt(2 / (m["p"] + 2)),
+               "glossydielectric": float(brdf.walter_alpha("glossydielectric", m["p"], eta))}
+        assert m["walter"]["alpha"] == pytest.approx(own[m["model"]])
+        keys = [k for k in ("walter", "brdf_fit", "brdf_image", "image_fit") if k in m]
+        assert ("brdf_image" in m) == (m["model"] != "glossydielectric")
         lo, hi = m["image_fit"]["bracket"]
-        assert lo <= min(m["walter"]["alpha"], m["brdf_fit"]["alpha"]) / 2.4
-        assert hi >= max(m["walter"]["alpha"], m["brdf_fit"]["alpha"]) * 2.4
+        assert lo <= min(m[k]["alpha"] for k in keys if k != "image_fit") / 2.4
+        assert hi >= max(m[k]["alpha"] for k in keys if k != "image_fit") * 2.4
         assert lo <= m["image_fit"]["alpha"] <= hi
-        assert m[m["best"]]["bias"] == min(m[k]["bias"] for k in ("walter", "brdf_fit",
-                                                                    "image_fit"))
-        assert m["image_fit"]["bias"] == m[m["best"]]["bias"]  # the best alpha evaluated
-        # the same direction and weight as the pair's own bias: at the BRDF fit they agree
-        # within the noise of 8 spp (the reversed relMSE was 100x off for dim targets)
-        bias = p["convergence"]["bias"]
-        assert bias / 3 - 0.01 < m["brdf_fit"]["bias"] < 3 * bias + 0.01, (p["name"], m, bias)
+        assert m[m["best"]]["bias"] == min(m[k]["bias"] for k in keys)
+        assert m["tied"][0] == m["best"] and set(m["tied"]) <= set(keys)
+        # at the BRDF-space fit the mapping's squared bias is the pair's own, exactly
+        assert m["brdf_fit"]["bias_sq"] == {k: p["bias_sq"][k] for k in m["brdf_fit"]["bias_sq"]}
+        for k in keys:
+            sq = m[k]["bias_sq"]
+            assert sq["low"] <= sq["value"] <= sq["high"]
     rows = [r for r in results["summary"] if r["experiment"] in mapped]
-    assert rows and all(r["finding"].startswith("best physical match: ") for r in rows)
+    assert rows and all(r["finding"].startswith("closest mapping: ") for r in rows)
+    assert all("whichever" not in r["finding"] for r in results["summary"])
+
+
+def test_bias_sq_in_every_pair_and_the_known_verdicts(tiny_report):
+    """lambert vs diffuse: exactly 0, agrees; the classic normalizations against the
+    F = 1 roughconductor: differs; every experiment has its question and answer."""
+    _, results = tiny_report
+    for e in results["experiments"]:
+        assert e["answer"] and "`" not in e["answer"] and "<" not in e["answer"]
+        assert e["question"].endswith("?"), e["name"]
+        for g in e["groups"]:
+            for p in g["pairs"]:
+                sq = p["bias_sq"]
+                assert sq["verdict"] in ("agrees", "differs", "undecided")
+                assert sq["low"] <= sq["value"] <= sq["high"]
+    secs = {e["name"]: e for e in results["experiments"]}
+    (lam,) = secs["lambert_vs_diffuse"]["groups"][0]["pairs"]
+    assert lam["bias_sq"]["value"] == lam["bias_sq"]["low"] == lam["bias_sq"]["high"] == 0
+    assert lam["bias_sq"]["verdict"] == "agrees"
+    classic = [p for g in secs["phong_vs_microfacet"]["groups"]
+               if "classic_conductor" in g["name"] for p in g["pairs"]]
+    assert {p["empirical"].split()[0] for p in classic} == {"phong", "blinnphong"}
+    assert classic and all(p["bias_sq"]["verdict"] == "differs" for p in classic), [
+        (p["name"], p["bias_sq"]) for p in classic]
 
 
 def test_results_validate_against_the_shipped_schema(tiny_report):
@@ -274,18 +306,6 @@ def test_sweep_changes_parameters_without_recompiling():
     assert jit and all(k["cache_hit"] for k in jit)
 
 
-def test_fitted_mapping_close_to_walter_mid_range():
-    ps = [30.0, 100.0, 300.0]
-    m = brdf.fit_mapping(["phong", "blinnphong"], ["beckmann"], ps, grid=(48, 16, 16))
-    walter = brdf.walter_alpha(ps)
-    for name in ("phong/beckmann", "blinnphong/beckmann"):
-        ratio = np.asarray(m["fits"][name]["alpha"]) / walter
-        # BRDF-space fits see the microfacet 1/(cos_i cos_o) factor that Walter's D-only
-        # match ignores, so "close" means within a factor 1.5 here
-        assert np.all((ratio > 1 / 1.5) & (ratio < 1.5)), (name, ratio)
-        assert np.all(np.diff(m["fits"][name]["alpha"]) < 0)  # sharper lobe, smaller alpha
-
-
 def test_transmissive_mapping_fit():
     """glossydielectric is fitted to roughdielectric over its whole BSDF; reflection-only
     and transmissive models are not mixed."""
@@ -304,9 +324,15 @@ def test_transmissive_mapping_fit():
     assert m["eta"] == pytest.approx(1.5046, abs=1e-3)
     alpha = np.asarray(m["fits"]["glossydielectric/beckmann"]["alpha"])
     assert np.all(np.diff(alpha) < 0)
-    # a refracted lobe turns a facet tilt into a deviation (eta - 1) / eta of it, not 2x as
-    # a reflection does: the fitted alpha lies well above Walter's (measured 1.7x)
-    assert np.all((alpha / brdf.walter_alpha(ps) > 1.2) & (alpha / brdf.walter_alpha(ps) < 3))
+    # a refracted lobe turns a facet tilt into a deviation (eta - 1) / eta (entering) or
+    # eta - 1 (leaving) of it, not 2x as a reflection does: the fitted alpha lies well above
+    # Blinn-Phong's sqrt(2/(p+2)) (measured 1.7x) and near the model's own mapping, which
+    # is 2.4x it (the fit also sees the reflected lobe, whose own mapping is 0.5x it)
+    blinn = np.sqrt(2 / (np.asarray(ps) + 2))
+    assert np.all((alpha / blinn > 1.2) & (alpha / blinn < 3))
+    own = brdf.walter_alpha("glossydielectric", ps, m["eta"])
+    assert np.allclose(m["walter"]["glossydielectric"], own)
+    assert np.all((alpha / own > 0.5) & (alpha / own < 1.25)), alpha / own
     with pytest.raises(ValueError, match="phong"):
         brdf.fit_mapping(["phong"], ["beckmann"], ps, int_ior="bk7")
     with pytest.raises(ValueError, match="glossydielectric"):

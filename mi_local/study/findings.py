@@ -253,6 +253,21 @@ def _ngan_answer(sec: dict) -> str:
             f"{_span([p['value'] for _, _, _, p in rows])}; Blinn-Phong is closer at {better} "
             f"of {len(rows)} (distribution, reference, exponent) cases, farther at {worse} "
             f"and tied within the 95 % intervals at {tie}.")
+    both = [(g, p) for g in sec["groups"] for p in g["pairs"]
+            if "image_vs_brdf_image" in p.get("mapping", {})]
+    if both:
+        apart = [(g, p) for g, p in both if not (p["mapping"]["image_vs_brdf_image"]["low"] <= 0
+                                                 <= p["mapping"]["image_vs_brdf_image"]["high"])]
+        text = (f"The image-weighted BRDF fit and the image-space fit give squared biases "
+                f"equal within their paired 95 % intervals at {len(both) - len(apart)} of "
+                f"{len(both)} pairs")
+        if apart:
+            kinds = sorted({g["title"] for g, _ in apart})
+            text += (f"; they part at {len(apart)} ({_join(kinds)}), where the image holds "
+                     "what a fit of the pure lobe to the F = 1 conductor cannot see: the "
+                     "plastic's diffuse base and Fresnel, or the classic lobe's missing "
+                     "normalization, which the image-space fit trades against the width")
+        sentences.append(text + ".")
     classic = [p for g, p in _pairs(sec, model="blinnphong_classic_conductor")]
     energy = [p for g, p in _pairs(sec, model="blinnphong_energy_conductor")]
     if classic and energy:
@@ -322,8 +337,14 @@ def _generic_answer(sec: dict) -> str:
     sentences = []
     if pairs:
         if all(p["bias_sq"]["value"] == 0 and p["bias_sq"]["high"] == 0 for _, p in pairs):
-            sentences.append(f"Yes: the squared relative bias is exactly 0 at all {len(pairs)} "
-                             "pairs, identical pixels (agrees).")
+            sentences.append("Yes: the squared relative bias is exactly 0"
+                             + (f" at all {len(pairs)} pairs" if len(pairs) > 1 else "")
+                             + ", identical pixels (agrees).")
+        elif len(pairs) == 1:
+            sq = pairs[0][1]["bias_sq"]
+            verb = {"agrees": "agree", "differs": "differ", "undecided": "are undecided"}
+            sentences.append(f"The squared relative bias is {_iv(sq)}: the two "
+                             f"{verb[sq['verdict']]} at the margin {EQUIVALENCE_MARGIN:g}.")
         else:
             count = {v: sum(p["bias_sq"]["verdict"] == v for _, p in pairs)
                      for v in ("agrees", "differs", "undecided")}

@@ -65,6 +65,9 @@ def compare(alphas: dict[str, float], terms_at: Callable[[float, int], np.ndarra
                           for k in alphas if k != best}
     out["tied"] = [best] + [k for k in MAPPING_KEYS
                             if k in out["differences"] and out["differences"][k]["low"] <= 0]
+    if "brdf_image" in terms:  # do the two fits that see the image's directions agree?
+        out["image_vs_brdf_image"] = convergence.paired_difference(terms["image_fit"],
+                                                                   terms["brdf_image"])
     return out
 
 
