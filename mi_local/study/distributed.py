@@ -106,11 +106,17 @@ def render_unit(variant: str, client_versions: dict, budget: Budget, job: Job) -
 def ladder_unit(variant: str, client_versions: dict, budget: Budget, jobs: Sequence[Job],
                 converged: dict) -> dict:
     """A worker task: one batch of timed ladders, rendered A B A B ... on this worker.
-    ``converged`` maps keys to images or to :func:`render_unit` results."""
+    ``converged`` maps each target key to its image's two halves, each an image or a
+    :func:`render_unit` result; the ladders meet their mean, as in-process."""
     with cluster.RENDER_LOCK:
         where = _enter(variant, client_versions)
         runner = _worker_runner(budget, jobs[0].experiment)
-        images = {k: v["images"][k][0] if isinstance(v, dict) else v for k, v in converged.items()}
+
+        def image(v):
+            return next(iter(v["images"].values()))[0] if isinstance(v, dict) else v
+
+        images = {k: (0.5 * (image(a).astype(np.float64) + image(b))).astype(np.float32)
+                  for k, (a, b) in converged.items()}
         out = runner.render_ladders(jobs, images)
         return {"images": {k: (img, {**meta, **where}) for k, (img, meta) in out.items()},
                 "where": where, "compile": _compile_times(runner, jobs)}
@@ -229,15 +235,19 @@ class ClusterRunner(Runner):
             else:
                 batches.setdefault((job.experiment, job.batch), []).append(job)
         scattered: dict[str, object] = {}
+        halves = {self._converged_key(j.setup): self._converged_keys(j.setup)
+                  for j in jobs if j.role == "converged"}
+
+        def remote(k: str):
+            if k in self._sent:
+                return self._sent[k]
+            if k not in scattered:  # a cache hit: sent to the cluster once
+                scattered[k] = self.client.scatter(self._done[k][0], hash=False)
+            return scattered[k]
+
         for todo in batches.values():
-            converged = {}
-            for t in sorted({t for j in todo for t in j.targets}):
-                if t in self._sent:
-                    converged[t] = self._sent[t]
-                else:  # a cache hit: sent to the cluster once
-                    if t not in scattered:
-                        scattered[t] = self.client.scatter(self._done[t][0], hash=False)
-                    converged[t] = scattered[t]
+            converged = {t: [remote(k) for k in halves[t]]
+                         for t in sorted({t for j in todo for t in j.targets})}
             key = make_key({"ladders": [j.key for j in todo]})
             fut = self.client.submit(ladder_unit, *args, todo, converged,
                                      key=f"mi-local-ladders-{key}", retries=RETRIES)
