@@ -61,7 +61,7 @@ def write_section(out_dir: Path, section: dict) -> None:
     io.write_json(Path(out_dir) / "sections" / f"{section['name']}.json", section)
 
 
-def findings_markdown(summary: list[dict], header: dict) -> str:
+def findings_markdown(summary: list[dict], header: dict, sections: list[dict] = ()) -> str:
     """The summary as a Markdown table under a line naming the run (the README's
     "What the full report found" is this file of a ``--full`` run, copied)."""
     wall = header.get("wall_seconds")
@@ -71,9 +71,14 @@ def findings_markdown(summary: list[dict], header: dict) -> str:
              f"(mi_local {header['mi_local']}, Mitsuba {header['mitsuba']}, drjit "
              f"{header['drjit']}, LLVM {header['llvm']}, {header['variant']}; {header['cpu']}, "
              f"{header['cores']} cores, {header['threads']} drjit threads"
-             + (f"; {wall / 60:.1f} minutes" if wall else "") + "). Bias: the relMSE "
-             "between the pair's converged images (at the BRDF-space fit where the "
-             "roughness is mapped), over the group's pairs.", "",
+             + (f"; {wall / 60:.1f} minutes" if wall else "") + ").", ""]
+    for sec in sections:  # each experiment's question and its answer from the numbers
+        if sec.get("question"):
+            lines.append(f"* **{sec['title']}** {sec['question']} {sec.get('answer', '')}")
+    lines += ["" if sections else None, "Bias: the relMSE between the pair's converged images "
+              "(at the BRDF-space fit where the roughness is mapped), over the group's pairs; "
+              "the finding gives the squared bias without the images' noise, its 95 % "
+              "interval and the equivalence verdict.", "",
              "| comparison | bias (relMSE) | finding |", "|---|---|---|"]
     for row in summary:
         lo, hi = row["bias_min"], row["bias_max"]
@@ -81,7 +86,7 @@ def findings_markdown(summary: list[dict], header: dict) -> str:
         text = row["finding"].replace("|", "/")
         lines.append(f"| `{row['experiment']}`: {row['title'].replace('|', '/')} | {bias} "
                      f"| {text} |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(line for line in lines if line is not None) + "\n"
 
 
 def write_report(out_dir: Path, sections: list[dict], header: dict) -> Path:
@@ -95,7 +100,7 @@ def write_report(out_dir: Path, sections: list[dict], header: dict) -> Path:
     io.write_json(out_dir / "results.json",
                   {"header": header, "summary": summary, "experiments": sections})
     colorbar_png(out_dir)
-    io.write_text(out_dir / "findings.md", findings_markdown(summary, header))
+    io.write_text(out_dir / "findings.md", findings_markdown(summary, header, sections))
     io.write_text(out_dir / "report.html", render_html(sections, header, summary))
     return out_dir / "report.html"
 
