@@ -17,6 +17,16 @@
   and :func:`refraction_grid` (directions around the Snell direction) into and
   out of the interior, since a ray through glass crosses both ways.
 
+Each model's own Walter et al. 2007 mapping (:func:`walter_alpha`) is a fact of its
+plugin class: sqrt(2/(p+2)) for a half-vector lobe, sqrt(2/(4p+2)) for ``phong``'s
+mirror-direction lobe, the refracted lobe's equivalent for ``glossydielectric``. The
+grid fit lies above it (1.2-1.8x at p = 30-300): at oblique angles an F = 1 microfacet
+lobe's f cos grows as D G / (4 cos_i) while the empirical lobes' albedo falls as cos_i
+(Phong) or about cos^2 theta_i (Blinn-Phong), their normalizations being exact at normal
+incidence only, and the fit widens alpha to lower the microfacet peak there.
+:func:`fit_weighted` over :func:`image_directions` fits over the direction pairs an
+experiment's image sees instead.
+
 Parameters that a fit varies (``exponent``, ``alpha``) are changed in place
 through ``mi.traverse``: one kernel per plugin, no recompilation.
 """
