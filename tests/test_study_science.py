@@ -195,11 +195,11 @@ def test_mappings_tie_unless_one_wins_outside_the_paired_interval():
     w = np.full((32, 32, 3), 0.5)
     e1, e2 = (w + rng.normal(0, 0.02, w.shape) for _ in range(2))
 
-    def terms_at(alpha, spp):  # physical image off by (alpha - 0.1) relative
+    def terms_at(alpha, spp, search):  # physical image off by (alpha - 0.1) relative
         r1, r2 = (w * (1 + (alpha - 0.1)) + rng.normal(0, 0.02, w.shape) for _ in range(2))
         return convergence.bias_terms(e1, r1, e2, r2, w)
 
-    own = terms_at(0.3, 8)
+    own = terms_at(0.3, 8, False)
     out = mapping.compare({"walter": 0.1, "brdf_fit": 0.3, "brdf_image": 0.1001}, terms_at,
                           own, 2, 8, 8)
     assert out["best"] in ("walter", "brdf_image", "image_fit")

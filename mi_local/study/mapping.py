@@ -33,14 +33,16 @@ IMAGE_DIRECTION_SAMPLES = 16  # emitter samples per pixel of the image-weighted 
 MAPPING_KEYS = ("walter", "brdf_fit", "brdf_image", "image_fit")
 
 
-def compare(alphas: dict[str, float], terms_at: Callable[[float, int], np.ndarray],
+def compare(alphas: dict[str, float], terms_at: Callable[[float, int, bool], np.ndarray],
             own_terms: np.ndarray, fit_spp: int, bias_spp: int, iters: int) -> dict:
     """Search the image-space alpha and measure every mapping.
 
     ``alphas``: mapping name -> alpha (``brdf_fit`` among them: the pair's own alpha,
     whose bias terms ``own_terms`` come from the pair's converged halves);
-    ``terms_at(alpha, spp)``: :func:`~mi_local.study.convergence.bias_terms` of two
-    independent physical renders at that alpha and spp. The search runs from the
+    ``terms_at(alpha, spp, search)``: :func:`~mi_local.study.convergence.bias_terms` of
+    two independent physical renders at that alpha and spp (``search``: the search's
+    seeds; the measurements use others, so that the search's luck does not carry into
+    the image-space fit's measured bias). The search runs from the
     smallest mapping / 2.5 to the largest x 2.5 at ``fit_spp``; every other mapping
     is measured at ``bias_spp``. ``best`` is the lowest squared bias, ``tied`` the
     mappings whose paired difference from it has a 95 % interval holding 0 (one
@@ -49,9 +51,9 @@ def compare(alphas: dict[str, float], terms_at: Callable[[float, int], np.ndarra
     lo = math.log(min(alphas.values()) / 2.5)  # the bracket holds every mapping
     hi = math.log(max(alphas.values()) * 2.5)
     x, seen = convergence.golden_section(
-        lambda la: float(terms_at(math.exp(la), fit_spp).mean()), lo, hi, iters)
+        lambda la: float(terms_at(math.exp(la), fit_spp, True).mean()), lo, hi, iters)
     alphas["image_fit"] = math.exp(x)
-    terms = {k: own_terms if k == "brdf_fit" else terms_at(a, bias_spp)
+    terms = {k: own_terms if k == "brdf_fit" else terms_at(a, bias_spp, False)
              for k, a in alphas.items()}
     out: dict = {"bias_spp": bias_spp, "search_spp": fit_spp}
     for k, a in alphas.items():

@@ -74,7 +74,8 @@ CONVERGED_SEED = CONVERGED_SEEDS[0]
 MAX_REPEATS = 64  # a pass is repeated at most this often to fill the timing target
 SCENES_KEPT = 12  # loaded scenes kept at once (least recently used go first)
 WARM_SEED = 12345
-FIT_SEEDS = (777, 778)  # the image-space fit's two renders (common random numbers)
+FIT_SEEDS = (777, 778)  # the image-space search's two renders (common random numbers)
+BIAS_SEEDS = (779, 780)  # the mappings' measured renders (apart from the search's)
 IMAGE_FIT_ITERS = 6
 
 
@@ -493,7 +494,7 @@ class Runner:
             alphas["brdf_image"] = brdf.mapping_alpha(
                 {"p": mapping["p"], "fits": mapping["image_weighted"]["fits"]}, fitted.model,
                 fitted.distribution, fitted.p)
-        key = make_key({"mappings": 4, "reference": conv, "parameter": name,
+        key = make_key({"mappings": 5, "reference": conv, "parameter": name,
                         "empirical": self._converged_key(pair.empirical),
                         "spp": [fit_spp, bias_spp], "iters": IMAGE_FIT_ITERS,
                         "alphas": alphas})
@@ -503,13 +504,14 @@ class Runner:
         job = Job(conv, pair.reference, skey, 0, 0, "fit", "")
         e1, e2 = emp_halves
 
-        def terms_at(alpha: float, spp: int) -> np.ndarray:
+        def terms_at(alpha: float, spp: int, search: bool) -> np.ndarray:
             j = replace(job, setup=replace(pair.reference,
                                            params={**pair.reference.params, name: alpha}))
             scene = self._scene(j)
             self._apply(j, scene)
-            return convergence.bias_terms(e1, render_once(scene, spp, FIT_SEEDS[0]), e2,
-                                          render_once(scene, spp, FIT_SEEDS[1]), weight)
+            s1, s2 = FIT_SEEDS if search else BIAS_SEEDS
+            return convergence.bias_terms(e1, render_once(scene, spp, s1), e2,
+                                          render_once(scene, spp, s2), weight)
 
         own = convergence.bias_terms(e1, ref_halves[0], e2, ref_halves[1], weight)
         out = {"parameter": name, "model": fitted.model, "distribution": fitted.distribution,
