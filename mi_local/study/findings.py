@@ -109,7 +109,8 @@ def _verdicts(group: dict) -> str:
     parts = []
     for v, word in (("differs", "differs"), ("undecided", "undecided"), ("agrees", "agrees")):
         if by[v]:
-            where = ", ".join(f"{_where(p, group['sweep'])} {_iv(p['bias_sq'])}" for p in by[v])
+            where = ", ".join(f"{_where(p, group['sweep'])} ({_iv(p['bias_sq'])})"
+                              for p in by[v])
             parts.append(f"{word} at {where}" if len(pairs) > 1 else
                          f"{word}: squared relative bias {_iv(by[v][0]['bias_sq'])}")
     return "; ".join(parts) + f" (margin {EQUIVALENCE_MARGIN:g})"
@@ -321,8 +322,8 @@ def _gradient_answer(sec: dict) -> str:
             ratios = [r["fitted_p"] / r["walter_p"] for r in rows if r["walter_p"] > 0]
             conductor = [r["fitted_p"] / r["walter_p"] for r in rows
                          if r["reference"] == "roughconductor" and r["walter_p"] > 0]
-            text = (f"The exponent gradient descent finds is {_span(ratios)} times phong's own "
-                    f"Walter exponent (2/alpha^2 - 2)/4 over {len(ratios)} targets")
+            text = (f"The exponents that gradient descent finds are {_span(ratios)} times "
+                    f"phong's own Walter exponent (2/alpha^2 - 2)/4 over {len(ratios)} targets")
             if conductor:
                 text += f" ({_span(conductor)} against roughconductor)"
             return text + "."
@@ -344,16 +345,21 @@ def _generic_answer(sec: dict) -> str:
             sq = pairs[0][1]["bias_sq"]
             verb = {"agrees": "agree", "differs": "differ", "undecided": "are undecided"}
             sentences.append(f"The squared relative bias is {_iv(sq)}: the two "
-                             f"{verb[sq['verdict']]} at the margin {EQUIVALENCE_MARGIN:g}.")
+                             f"{verb[sq['verdict']]} (equivalence margin "
+                             f"{EQUIVALENCE_MARGIN:g}).")
         else:
             count = {v: sum(p["bias_sq"]["verdict"] == v for _, p in pairs)
                      for v in ("agrees", "differs", "undecided")}
             lo = min(pairs, key=lambda gp: gp[1]["bias_sq"]["value"])
             hi = max(pairs, key=lambda gp: gp[1]["bias_sq"]["value"])
+            def n(k: int, one: str, many: str) -> str:
+                return f"{k} {one if k == 1 else many}"
+
             sentences.append(
-                f"Of {len(pairs)} pairs, {count['agrees']} agree within the margin "
-                f"{EQUIVALENCE_MARGIN:g}, {count['differs']} differ and {count['undecided']} "
-                f"are undecided; the squared relative bias runs from {_iv(lo[1]['bias_sq'])} "
+                f"Of {len(pairs)} pairs, {n(count['agrees'], 'agrees', 'agree')} within the "
+                f"margin {EQUIVALENCE_MARGIN:g}, {n(count['differs'], 'differs', 'differ')} "
+                f"and {n(count['undecided'], 'is undecided', 'are undecided')}; the squared "
+                f"relative bias runs from {_iv(lo[1]['bias_sq'])} "
                 f"({lo[1]['name']}) to {_iv(hi[1]['bias_sq'])} ({hi[1]['name']}).")
     for g in overlays:
         sentences.append(f"{g['title']}: {_finding(g)}.")
