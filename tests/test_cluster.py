@@ -30,7 +30,7 @@ ONLY = ["lambert_vs_diffuse", "absorbing_glass"]
 REPO = Path(__file__).resolve().parents[1]
 #: what results.json says about a pair that does not depend on timings
 PAIR_KEYS = ("name", "x", "empirical", "reference", "params_empirical", "params_reference",
-             "metrics", "mean_empirical", "mean_reference", "mapping")
+             "metrics", "mean_empirical", "mean_reference", "mapping", "bias_sq")
 CONVERGENCE_KEYS = ("spp", "seeds", "bias", "noise_floor", "bias_significant")
 
 
