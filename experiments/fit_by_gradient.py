@@ -272,10 +272,13 @@ def _texture_fit(s: dict, log) -> tuple[list, dict, dict]:
 
 
 def fit_table(budget: Budget):
-    """The fits: table columns, cells, numbers (results.json) and the two maps."""
-    import mi_local
+    """The fits: table columns, cells, numbers (results.json) and the two maps. They run in
+    the report's variant, which must be a differentiable one (the default, llvm_ad_rgb)."""
+    import mitsuba as mi
 
-    mi_local.register("llvm_ad_rgb")
+    if "_ad_" not in (mi.variant() or ""):
+        raise ValueError(f"fit_by_gradient needs a differentiable variant (llvm_ad_rgb), "
+                         f"not {mi.variant()}")
     s = _sizes(budget)
 
     def log(message: str) -> None:
