@@ -63,3 +63,9 @@ def chi2_test(bsdf_dict: dict, wi, lobe_axis=None, *, res: int = 200, ires: int 
 
     return ChiSquareTest(domain=SphericalDomain(), sample_func=sample_func, pdf_func=pdf_func,
                          sample_dim=3, res=res, ires=ires, sample_count=sample_count)
+
+
+def exponent_texture(values) -> dict:
+    """A raw, nearest-filtered bitmap of exponents (a 2-D list of texels)."""
+    data = np.asarray(values, dtype=np.float32)[..., None]
+    return {"type": "bitmap", "bitmap": mi.Bitmap(data), "filter_type": "nearest", "raw": True}
