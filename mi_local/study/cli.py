@@ -94,6 +94,9 @@ def _add_options(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--no-cache", action="store_true", help="render everything again")
     p.add_argument("--threads", type=int, default=None, help="drjit thread count")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--figure-format", default="png", type=_figure_formats, metavar="FMT[,FMT]",
+                   help="the plots' file formats: png (always, the page shows it), svg, pdf; "
+                   "e.g. png,svg,pdf (default: png)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None, metavar="N", help="render on a "
                        "Dask LocalCluster of N worker processes (needs mi_local[cluster])")
@@ -106,6 +109,18 @@ def _add_options(p: argparse.ArgumentParser, default_out: str) -> None:
     p.set_defaults(budget="quick")
 
 
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+def _figure_formats(text: str) -> tuple[str, ...]:
+    names = tuple(dict.fromkeys(n.strip().lower() for n in text.split(",") if n.strip()))
+    bad = [n for n in names if n not in FIGURE_FORMATS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown format(s) {', '.join(bad) or repr(text)}; "
+                                         f"choose from {', '.join(FIGURE_FORMATS)}")
+    return names
+
+
 def add_report_command(subparsers) -> None:
     r = subparsers.add_parser("report", help="run the experiments, write report.html + "
                               "results.json")
@@ -113,20 +128,22 @@ def add_report_command(subparsers) -> None:
     r.add_argument("--only", nargs="+", metavar="NAME", help="run only these experiments")
     r.add_argument("--relayout", action="store_true",
                    help="render nothing: lay out the report in --out again from its "
-                   "results.json (the summary, findings.md and report.html of this version)")
+                   "results.json (the summary, findings.md, report.html and the plots, in "
+                   "--figure-format, of this version)")
     r.set_defaults(func=cmd_report)
 
 
 def cmd_report(args) -> int:
     if args.relayout:
-        return relayout(Path(args.out))
+        return relayout(Path(args.out), args.figure_format)
     return run(discover(args.only), args)
 
 
-def relayout(out: Path) -> int:
-    """Write report.html, results.json and findings.md of ``out`` again from its
-    results.json: the same numbers and figures, this version's summary and page."""
-    from mi_local.study import report
+def relayout(out: Path, formats: Sequence[str] = ("png",)) -> int:
+    """Write report.html, results.json, findings.md and the plots of ``out`` again from
+    its results.json: the same numbers and images, this version's summary, page and
+    plots (redrawn from the numbers, nothing rendered)."""
+    from mi_local.study import figures, report
 
     source = out / "results.json"
     try:
@@ -134,6 +151,8 @@ def relayout(out: Path) -> int:
         sections, header = results["experiments"], results["header"]
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise UsageError(f"--relayout: {source} is not a report's results.json ({err})") from None
+    for section in sections:
+        figures.replot(section, out, formats)
     path = report.write_report(out, sections, header)
     print(f"{path} laid out again from {source}", file=sys.stderr)
     return 0
@@ -195,17 +214,22 @@ def run(modules: list[ModuleType], args) -> int:
         say(f"cluster: {len(connection.info()['workers'])} worker(s) at "
             f"{connection.client.scheduler.address}")
     runner.start_bar(sum(runner.steps(e) for e in resolved))
+    # on a terminal the bar; elsewhere (a CI log) one line per experiment
+    lines = runner.bar is None or runner.bar.disable
     sections = []
     try:
         if connection is not None:
             runner.submit(jobs)
-        for exp in specs:
+        for k, exp in enumerate(specs, 1):
             t_exp = time.perf_counter()
-            section = figures.draw(runner.run(exp), out)
+            section = figures.draw(runner.run(exp), out, args.figure_format)
             section["wall_seconds"] = time.perf_counter() - t_exp
             report.write_section(out, section)
             runner.tick()
             sections.append(section)
+            if lines:
+                say(f"[{k}/{len(specs)}] {exp.name}: {section['renders']} renders in "
+                    f"{_fmt(section['wall_seconds'])} ({_fmt(time.perf_counter() - t0)} so far)")
     finally:
         runner.close_bar()
         cluster_info = connection.summary() if connection is not None else None

@@ -1,6 +1,8 @@
-"""The files a report section shows: PNG figures (matplotlib, headless) and the
-mapping CSV. :func:`draw` turns a :class:`~mi_local.study.runner.Measured` into
-them and records their paths, relative to the report folder, in its section.
+"""The files a report section shows: the viewers' float data
+(:mod:`~mi_local.study.viewer`), PNG images, plots (matplotlib, headless; also SVG or
+PDF) and the mapping CSV. :func:`draw` turns a :class:`~mi_local.study.runner.Measured`
+into them and records their paths, relative to the report folder, in its section;
+:func:`replot` draws the plots again from a section alone (``--relayout``).
 """
 
 from __future__ import annotations
@@ -13,14 +15,16 @@ from pathlib import Path
 import numpy as np
 
 from mi_local import io, metrics
-from mi_local.study import brdf
+from mi_local.study import brdf, viewer
 from mi_local.study.convergence import TARGET
 from mi_local.study.runner import Measured
+from mi_local.study.spec import BUDGETS
 
 
-def draw(measured: Measured, out_dir: Path) -> dict:
-    """Write the section's figures under ``out_dir/NAME/``; returns the section with
-    their paths added."""
+def draw(measured: Measured, out_dir: Path, formats: Sequence[str] = ("png",)) -> dict:
+    """Write the section's images, viewer data and figures under ``out_dir``; returns
+    the section with their paths added. ``formats``: the plots' file formats beside
+    the PNG the page shows (``svg``, ``pdf``)."""
     exp, section = measured.experiment, measured.section
     fig_dir = Path(out_dir) / exp.name
     for group, out in zip(exp.groups, section["groups"], strict=True):
@@ -29,9 +33,9 @@ def draw(measured: Measured, out_dir: Path) -> dict:
                  for pair, numbers, (emp, ref), (et, rt) in zip(
                      group.pairs, out["pairs"], measured.converged[group.name], same,
                      strict=True)]
-        out["images"], out["figures"] = group_figures(fig_dir, group, shown, measured.budget)
+        out["images"] = pair_images(fig_dir, exp.name, group, shown)
     for plots, out in zip(exp.brdf, section["brdf"], strict=True):
-        out["figures"] = brdf_figures(fig_dir, plots, measured.slices[plots.name], out["albedo"])
+        out["slices"] = [slices_data(p) for p in measured.slices[plots.name]]
     for k, table in enumerate(section.get("tables", [])):
         table["figures"] = []
         for i, (caption, rgb) in enumerate(measured.table_images.get(table["name"], {}).items()):
@@ -39,12 +43,34 @@ def draw(measured: Measured, out_dir: Path) -> dict:
             io.write_png(path, rgb)
             table["figures"].append({"path": _rel(path, Path(out_dir)), "caption": caption})
     if "mapping" in section:
-        mapping = section["mapping"]
         csv_path = fig_dir / "exponent_to_alpha.csv"
-        io.write_text(csv_path, brdf.mapping_csv(mapping))
-        section["mapping"] = {**mapping, "csv": _rel(csv_path, Path(out_dir)),
-                              "figures": mapping_figure(fig_dir, mapping)}
+        io.write_text(csv_path, brdf.mapping_csv(section["mapping"]))
+        section["mapping"] = {**section["mapping"], "csv": _rel(csv_path, Path(out_dir))}
+    return replot(section, out_dir, formats)
+
+
+def replot(section: dict, out_dir: Path, formats: Sequence[str] = ("png",)) -> dict:
+    """Draw the section's plots again from its numbers alone (results.json holds all
+    they need): convergence curves, BRDF slices and albedos, the mapping fit."""
+    fig_dir = Path(out_dir) / section["name"]
+    budget = BUDGETS.get(section.get("budget", ""), None)
+    for out in section["groups"]:
+        out["figures"] = group_plots(fig_dir, out, budget, formats)
+    for out in section["brdf"]:
+        if "slices" in out:  # a results.json of an older version has no curves to redraw
+            out["figures"] = brdf_figures(fig_dir, out, formats)
+    if "mapping" in section:
+        section["mapping"]["figures"] = mapping_figure(fig_dir, section["mapping"], formats)
     return section
+
+
+def slices_data(panel: dict) -> dict:
+    """A BRDF-slices panel as plain data (6 significant digits; theta_o shared)."""
+    curves = list(panel["curves"].items())
+    r = lambda a: [float(f"{v:.6g}") for v in np.asarray(a, float)]  # noqa: E731
+    return {"title": panel["title"], "theta_o": r(curves[0][1][0]) if curves else [],
+            "curves": [{"theta_i": float(ti), "empirical": r(emp), "reference": r(ref)}
+                       for ti, (_, emp, ref) in curves]}
 
 
 def _plt():
@@ -56,9 +82,12 @@ def _plt():
     return plt
 
 
-def _save(fig, path: Path, margins: dict | None = None) -> None:
-    """Write ``fig``; ``margins`` (``subplots_adjust`` fractions) instead of
-    ``tight_layout``, which measures every log tick label and costs seconds a figure."""
+def _save(fig, path: Path, margins: dict | None = None,
+          formats: Sequence[str] = ("png",)) -> dict[str, Path]:
+    """Write ``fig`` as ``path`` (PNG) and in each other of ``formats`` beside it;
+    returns {format: path} of the others. ``margins`` (``subplots_adjust`` fractions)
+    instead of ``tight_layout``, which measures every log tick label and costs seconds a
+    figure."""
     import warnings
 
     if margins is not None:
@@ -67,9 +96,25 @@ def _save(fig, path: Path, margins: dict | None = None) -> None:
         with warnings.catch_warnings():  # polar panels cannot always be tightened; harmless
             warnings.simplefilter("ignore", UserWarning)
             fig.tight_layout()
-    with io.atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")  # legible at the printed size
+    others = {}
+    for fmt in dict.fromkeys(["png", *formats]):
+        target = path if fmt == "png" else path.with_suffix(f".{fmt}")
+        with io.atomic_path(target, suffix=f".{fmt}") as tmp:
+            # PNG legible at the printed size; SVG text stays text, PDF fonts embedded
+            fig.savefig(tmp, dpi=110 if fmt == "png" else 150, format=fmt,
+                        metadata={"pdf": {"CreationDate": None}, "svg": {"Date": None}}.get(fmt))
+        if fmt != "png":
+            others[fmt] = target
     _plt().close(fig)
+    return others
+
+
+def _entry(path: Path, out_dir: Path, others: dict[str, Path], caption: str) -> dict:
+    """A figure's results.json entry: the PNG the page shows, the other formats."""
+    entry = {"path": _rel(path, out_dir), "caption": caption}
+    if others:
+        entry["formats"] = {k: _rel(p, out_dir) for k, p in others.items()}
+    return entry
 
 
 def _rel(path: Path, out_dir: Path) -> str:
@@ -118,11 +163,10 @@ def colorbar_png(out_dir: Path) -> str:
     return path.name
 
 
-def group_figures(fig_dir: Path, group, shown: list, budget) -> tuple[list[dict], list[dict]]:
-    """(images: converged PNGs + error maps per pair, figures: convergence plots)."""
-    plt = _plt()
+def pair_images(fig_dir: Path, exp_name: str, group, shown: list) -> list[dict]:
+    """Per pair: the viewer's float data (``data/KEY.js``: converged and equal-time
+    images, FLIP) and the converged PNGs with their relMSE map (downloads)."""
     out_dir = fig_dir.parent
-    n = len(shown)
     images = []
     for k, (pair, r) in enumerate(shown):
         head = f"{group.sweep} = {pair.x:g}" if (group.sweep and pair.x is not None) else pair.name
@@ -130,89 +174,139 @@ def group_figures(fig_dir: Path, group, shown: list, budget) -> tuple[list[dict]
         io.write_png(f"{stem}_emp.png", r["emp"])
         io.write_png(f"{stem}_ref.png", r["ref"])
         error_png(Path(f"{stem}_err.png"), metrics.relmse_map(r["emp"], r["ref"]))
+        key = viewer.key_of(exp_name, group.name, pair.name)
+        sets = {"converged": (r["emp"], r["ref"])}
+        if r.get("emp_t") is not None:  # the two models after the same render time
+            sets["equal_time"] = (r["emp_t"], r["ref_t"])
+        data = viewer.write_data(out_dir, key, sets, {"emp": pair.empirical.label,
+                                                      "ref": pair.reference.label})
+        m = r["numbers"]["metrics"]
         entry = {"head": head, "empirical": pair.empirical.label,
-                 "reference": pair.reference.label,
-                 "relmse": r["numbers"]["metrics"]["relmse"],
+                 "reference": pair.reference.label, "relmse": m["relmse"],
+                 "flip": m.get("flip"), "key": key, "data": data,
+                 "shape": list(np.shape(r["emp"])),
                  **{role: _rel(Path(f"{stem}_{role[:3]}.png"), out_dir)
                     for role in ("emp", "ref", "err")}}
-        if r.get("emp_t") is not None:  # the two models after the same render time
-            io.write_png(f"{stem}_emp_t.png", r["emp_t"])
-            io.write_png(f"{stem}_ref_t.png", r["ref_t"])
-            entry["equal_time"] = {"emp": _rel(Path(f"{stem}_emp_t.png"), out_dir),
-                                   "ref": _rel(Path(f"{stem}_ref_t.png"), out_dir),
-                                   **r["numbers"]["convergence"]["equal_time_image"]}
+        if r.get("emp_t") is not None:
+            entry["equal_time"] = dict(r["numbers"]["convergence"]["equal_time_image"])
         images.append(entry)
-    figs = []
+    return images
 
-    if group.overlay:
-        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+
+def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("png",)
+                ) -> list[dict]:
+    """The group's convergence plot, from its section (``group``) alone."""
+    plt = _plt()
+    out_dir = fig_dir.parent
+    pairs = group["pairs"]
+    n = len(pairs)
+    if group["overlay"]:
+        fig, ax = plt.subplots(figsize=(7.2, 4.6))
         colors = plt.cm.tab10(np.arange(n) % 10)
-        for k, (pair, r) in enumerate(shown):
-            plot_convergence(ax, r["numbers"]["convergence"], overlay_label=pair.empirical.label,
+        for k, pair in enumerate(pairs):
+            plot_convergence(ax, pair["convergence"], overlay_label=pair["empirical"],
                              color=colors[k], show_ref=False)
-        ax.set_title(group.title, fontsize=8)
+        ax.set_title(group["title"], fontsize=9)
     else:
         cols = min(n, 4)
         rows = math.ceil(n / cols)
-        fig, axs = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.3 * rows), squeeze=False)
-        for k, (pair, r) in enumerate(shown):
-            head = f"{group.sweep} = {pair.x:g}" if group.sweep and pair.x is not None \
-                else pair.name
-            plot_convergence(axs[k // cols][k % cols], r["numbers"]["convergence"], title=head)
+        fig, axs = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.5 * rows), squeeze=False)
+        for k, pair in enumerate(pairs):
+            head = (f"{group['sweep']} = {pair['x']:g}" if group["sweep"] and pair["x"]
+                    is not None else pair["name"])
+            plot_convergence(axs[k // cols][k % cols], pair["convergence"], title=head)
         for k in range(n, rows * cols):
             axs[k // cols][k % cols].axis("off")
-    path = fig_dir / f"{group.name}_convergence.png"
-    rows_ = 1 if group.overlay else math.ceil(n / min(n, 4))
+    path = fig_dir / f"{group['name']}_convergence.png"
+    rows_ = 1 if group["overlay"] else math.ceil(n / min(n, 4))
     width = fig.get_size_inches()[0]  # margins in inches: the log tick labels need ~0.7 in
-    _save(fig, path, {"left": 0.75 / width, "right": 1 - 0.1 / width,
-                      "bottom": 0.17 / rows_, "top": 1 - 0.08 / rows_, "wspace": 0.28,
-                      "hspace": 0.45})
-    figs.append({"path": _rel(path, out_dir), "caption": (
+    others = _save(fig, path, {"left": 0.75 / width, "right": 1 - 0.1 / width,
+                               "bottom": 0.17 / rows_, "top": 1 - 0.08 / rows_, "wspace": 0.28,
+                               "hspace": 0.45}, formats)
+    seeds = f"at least {budget.seeds}" if budget else "several"
+    ladder = budget.ladder_max if budget else max(pairs[0]["convergence"]["spp"])
+    return [_entry(path, out_dir, others, (
         f"relMSE against cumulative render time of progressive ladders, spp = 1 ... "
-        f"{budget.ladder_max} (compile time excluded), log-log; slopes by least squares on "
+        f"{ladder} (compile time excluded), log-log; slopes by least squares on "
         f"spp >= 4, of relMSE against spp for (a) and the physical curve (about -1), against "
-        f"time for (b); points: mean relMSE over the seeds (at least {budget.seeds}) "
-        "with standard "
+        f"time for (b); points: mean relMSE over the seeds ({seeds}) with standard "
         "errors (vertical bars) at the median time with its min-max spread (horizontal bars); "
-        "grey dashed: 1% relMSE.")})
-    return images, figs
+        "grey dashed: 1% relMSE."))]
 
 
-def brdf_figures(fig_dir: Path, plots, panels: list[dict], albedo: list[dict]) -> list[dict]:
+def brdf_figures(fig_dir: Path, section: dict, formats: Sequence[str] = ("png",)
+                 ) -> list[dict]:
+    """The BRDF plots' two figures (in-plane lobes, directional albedo) from their
+    section: its ``slices`` and ``albedo``."""
     plt = _plt()
     out_dir = fig_dir.parent
+    panels, albedo = section["slices"], section["albedo"]
+    fig = plt.figure(figsize=slices_size(len(panels)))
+    plot_slices(fig, panels)
     cols = min(len(panels), 3)
     rows = math.ceil(len(panels) / cols)
-    fig = plt.figure(figsize=(4.2 * cols, 3.0 * rows))
-    plot_slices(fig, panels, plots.incidences)
-    p1 = fig_dir / f"{plots.name}_slices.png"
-    _save(fig, p1)
-    fig, axs = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.0 * rows), squeeze=False)
+    p1 = fig_dir / f"{section['name']}_slices.png"
+    o1 = _save(fig, p1, {}, formats)  # laid out by plot_slices
+    fig, axs = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.2 * rows), squeeze=False)
     for k, a in enumerate(albedo):
-        ax = axs[k // cols][k % cols]
-        ax.errorbar(a["theta"], a["empirical"], yerr=a["empirical_se"], fmt="o-", ms=2,
-                    label="empirical")
-        ax.errorbar(a["theta"], a["reference"], yerr=a["reference_se"], fmt="s--", ms=2,
-                    label="physical")
-        ax.set_title(a["label"], fontsize=8)
-        ax.set_xlabel("incidence angle theta_i [deg]", fontsize=7)
-        ax.set_ylabel("directional albedo", fontsize=7)
-        ax.tick_params(labelsize=6)
-        ax.grid(True, lw=0.3)
-        ax.legend(fontsize=6)
+        plot_albedo(axs[k // cols][k % cols], a)
     for k in range(len(albedo), rows * cols):
         axs[k // cols][k % cols].axis("off")
-    p2 = fig_dir / f"{plots.name}_albedo.png"
-    _save(fig, p2)
-    return [{"path": _rel(p1, out_dir), "caption": (
+    p2 = fig_dir / f"{section['name']}_albedo.png"
+    o2 = _save(fig, p2, None, formats)
+    return [_entry(p1, out_dir, o1, (
                 "In-plane f cos(theta_o) through each plugin's eval, normalized to the panel's "
-                "peak; solid: empirical, dashed: physical; theta_o < 0 is the mirror side.")},
-            {"path": _rel(p2, out_dir), "caption": (
+                "peak; solid: empirical, dashed: physical; theta_o < 0 is the mirror side.")),
+            _entry(p2, out_dir, o2, (
                 "Directional albedo: mean of eval/pdf at the plugin's own samples, with "
-                "standard errors.")}]
+                "standard errors; a curve constant to 5 digits is labelled with its value."))]
 
 
-def mapping_figure(fig_dir: Path, mapping: dict) -> list[dict]:
+def _slice_cols(n: int) -> int:
+    """Columns of the lobe panels: 2x2 for four, rows of three otherwise."""
+    return 2 if n in (2, 4) else min(n, 3)
+
+
+#: a lobe panel (inches): a half disc 2R x R with its title and angle labels round it
+_DISC_R, _CELL_W, _CELL_H, _LEGEND_W = 2.5, 5.8, 3.5, 2.0
+
+
+def slices_size(n: int) -> tuple[float, float]:
+    cols = _slice_cols(n)
+    return _CELL_W * cols + _LEGEND_W, _CELL_H * math.ceil(n / cols)
+
+
+def _constant(values) -> float | None:
+    """The value of a curve constant to 5 significant digits, else None."""
+    v = np.asarray([x for x in values if x is not None], float)
+    if v.size == 0 or not np.all(np.isfinite(v)):
+        return None
+    lo, hi = float(v.min()), float(v.max())
+    return float(np.mean(v)) if f"{lo:.5g}" == f"{hi:.5g}" else None
+
+
+def plot_albedo(ax, a: dict) -> None:
+    """One panel of directional albedo against incidence; a constant drawn as one (from
+    0 up, its value in the legend), never as float rounding on an offset axis."""
+    top = 0.0
+    for key, fmt, name in (("empirical", "o-", "empirical"), ("reference", "s--", "physical")):
+        const = _constant(a[key])
+        label = name + (f" (constant {const:.4g})" if const is not None else "")
+        ax.errorbar(a["theta"], a[key], yerr=a[f"{key}_se"], fmt=fmt, ms=2.5, lw=1.2,
+                    label=label)
+        top = max(top, *[v + (s or 0) for v, s in zip(a[key], a[f"{key}_se"]) if v is not None])
+    ax.set_ylim(0, max(top * 1.15, 1e-6))  # albedos from 0: flat curves look flat
+    ax.ticklabel_format(axis="y", useOffset=False, style="plain")
+    ax.set_title(a["label"], fontsize=9)
+    ax.set_xlabel("incidence angle theta_i [deg]", fontsize=8)
+    ax.set_ylabel("directional albedo", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=7, loc="lower left")
+
+
+def mapping_figure(fig_dir: Path, mapping: dict, formats: Sequence[str] = ("png",)
+                   ) -> list[dict]:
     plt = _plt()
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
     ax.loglog(mapping["p"], mapping["walter"], "k-", lw=2, label="Walter sqrt(2/(p+2))")
@@ -228,10 +322,10 @@ def mapping_figure(fig_dir: Path, mapping: dict) -> list[dict]:
     ax2.legend(fontsize=7)
     ax2.grid(True, which="both", lw=0.3)
     path = fig_dir / "exponent_to_alpha.png"
-    _save(fig, path)
-    return [{"path": _rel(path, fig_dir.parent), "caption": (
+    others = _save(fig, path, None, formats)
+    return [_entry(path, fig_dir.parent, others, (
         "Exponent -> roughness: alpha minimizing the cube-root-weighted L2 distance in BRDF "
-        "space (left) and the residual at the optimum (right).")}]
+        "space (left) and the residual at the optimum (right)."))]
 
 
 
@@ -279,25 +373,40 @@ def plot_convergence(ax, conv: dict, *, title: str = "", overlay_label: str | No
     ax.xaxis.set_minor_formatter(NullFormatter())  # minor labels collide on short decades
 
 
-def plot_slices(fig, panels: list[dict], incidences: Sequence[float]) -> None:
-    """One polar panel per entry ``{"title", "curves": {theta_i: (to, emp, ref)}}``."""
+def plot_slices(fig, panels: list[dict]) -> None:
+    """One polar half-disc per panel (``slices_data`` form), one legend for all, to
+    the right of the panels."""
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
-    cols = min(len(panels), 3)
-    rows = math.ceil(len(panels) / cols)
-    colors = plt.cm.viridis(np.linspace(0, 0.9, len(incidences)))
+    cols = _slice_cols(len(panels))
+    incidences = [c["theta_i"] for c in panels[0]["curves"]] if panels else []
+    colors = plt.cm.viridis(np.linspace(0, 0.85, max(len(incidences), 1)))
+    fw, fh = fig.get_size_inches()
     for k, panel in enumerate(panels):
-        ax = fig.add_subplot(rows, cols, k + 1, projection="polar")
+        # each half disc placed by hand: a polar axes keeps a square box and centres the
+        # 2R x R half disc in it, which subplot cells would shrink to fit
+        r, c = divmod(k, cols)
+        x0 = c * _CELL_W + (_CELL_W - 2 * _DISC_R) / 2
+        base = fh - (r + 1) * _CELL_H + 0.35  # the discs' straight edge, labels below it
+        ax = fig.add_axes([x0 / fw, (base - _DISC_R / 2) / fh, 2 * _DISC_R / fw, 2 * _DISC_R / fh],
+                          projection="polar")
         ax.set_theta_zero_location("N")
         ax.set_thetamin(-90)
         ax.set_thetamax(90)
-        peak = max(max(np.max(c[1]), np.max(c[2])) for c in panel["curves"].values()) or 1.0
-        for color, ti in zip(colors, incidences, strict=True):
-            to, emp, ref = panel["curves"][ti]
-            ax.plot(np.radians(to), emp / peak, color=color, lw=1.2, label=f"{ti:g} deg")
-            ax.plot(np.radians(to), ref / peak, color=color, lw=1.0, ls="--")
-        ax.set_title(panel["title"], fontsize=8)
-        ax.tick_params(labelsize=6)
-        if k == 0:
-            ax.legend(fontsize=6, loc="lower left", title="theta_i (solid: empirical, "
-                      "dashed: physical)", title_fontsize=6)
+        to = np.radians(panel["theta_o"])
+        peak = max((max(np.max(c["empirical"]), np.max(c["reference"]))
+                    for c in panel["curves"]), default=1.0) or 1.0
+        for color, c in zip(colors, panel["curves"]):
+            ax.plot(to, np.asarray(c["empirical"]) / peak, color=color, lw=1.5)
+            ax.plot(to, np.asarray(c["reference"]) / peak, color=color, lw=1.2, ls="--")
+        # the box's top is R/2 above the disc: the title goes just over the disc instead
+        fig.text((x0 + _DISC_R) / fw, (base + _DISC_R + 0.36) / fh, panel["title"],
+                 ha="center", va="bottom", fontsize=10)
+        ax.set_rticks([0.5, 1.0])
+        ax.tick_params(labelsize=7)
+    handles = [Line2D([], [], color=c, lw=1.5, label=f"theta_i = {ti:g} deg")
+               for c, ti in zip(colors, incidences)]
+    handles += [Line2D([], [], color="k", lw=1.5, label="empirical (solid)"),
+                Line2D([], [], color="k", lw=1.2, ls="--", label="physical (dashed)")]
+    fig.legend(handles=handles, loc="center right", fontsize=9, frameon=False)

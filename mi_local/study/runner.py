@@ -39,6 +39,7 @@ with the same seeds gives the same pixels bit for bit.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
@@ -356,10 +357,12 @@ class Runner:
     # ------------------------------------------------------------ progress
 
     def start_bar(self, total: int) -> None:
+        """The progress bar, on a terminal only: elsewhere (a CI log) its carriage
+        returns would pile up on one line; the CLI prints a line per experiment there."""
         from tqdm import tqdm
 
-        self.bar = tqdm(total=total, unit="step", disable=not self.show_progress,
-                        dynamic_ncols=True, smoothing=0.05)
+        self.bar = tqdm(total=total, unit="step", dynamic_ncols=True, smoothing=0.05,
+                        disable=not (self.show_progress and sys.stderr.isatty()))
 
     def _set_desc(self, text: str) -> None:
         if self.bar is not None:

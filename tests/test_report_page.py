@@ -1,0 +1,208 @@
+"""The report page in a real browser: Debian's chromium driven through chromium-driver
+by Selenium (nothing downloads a browser). A tiny report is opened from ``file://``.
+
+Without chromium the tests skip and say how to install it; under ``CI=true`` they fail.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mi_local import cli
+from mi_local.study import viewer
+
+CHROMIUM, DRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
+ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
+INSTALL = "sudo apt-get install chromium chromium-driver (and pip install selenium)"
+
+
+def _browser_missing() -> str | None:
+    try:
+        import selenium  # noqa: F401
+    except ImportError:
+        return "selenium is not installed"
+    for path in (CHROMIUM, DRIVER):
+        if not (os.path.isfile(path) and os.access(path, os.X_OK)):
+            return f"{path} not found"
+    return None
+
+
+@pytest.fixture(scope="module")
+def browser():
+    missing = _browser_missing()
+    if missing:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"CI=true but {missing}: {INSTALL}")
+        pytest.skip(f"{missing}; to run the browser tests: {INSTALL}")
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM  # the system browser; Selenium Manager is never asked
+    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                "--window-size=1400,1000", "--force-device-scale-factor=1"):
+        opts.add_argument(arg)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
+    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
+    yield driver
+    driver.quit()
+
+
+#: the synthetic pair written over one viewer's data: known floats, A != B
+def _synthetic(shape) -> tuple[np.ndarray, np.ndarray]:
+    h, w = shape[:2]
+    y, x = np.mgrid[0:h, 0:w].astype(np.float32)
+    emp = np.stack([0.0137 * x + 0.003 * y, 0.5 + 0.011 * y, 1.7 - 0.0123 * x], -1)
+    ref = np.stack([0.29 - 0.001 * x, 0.021 * y, 0.0071 * (x + y)], -1)
+    return emp.astype(np.float32), ref.astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def page(tmp_path_factory):
+    """A tiny report of one experiment, one viewer's data replaced by known floats."""
+    root = tmp_path_factory.mktemp("page")
+    out = root / "out"
+    rc = cli.main(["report", "--budget", "tiny", "--only", "lambert_vs_diffuse",
+                   "glossy_refraction", "--out", str(out), "--cache", str(root / "cache"), "-q"])
+    assert rc == 0
+    results = json.loads((out / "results.json").read_text())
+    images = [im for e in results["experiments"] for g in e["groups"] for im in g["images"]]
+    target = next(im for im in images if im["key"].startswith("glossy_refraction"))
+    emp, ref = _synthetic(target["shape"])
+    viewer.write_data(out, target["key"], {"converged": (emp, ref), "equal_time": (ref, emp)},
+                      {"emp": "synthetic A", "ref": "synthetic B"})
+    return out, results, target["key"], emp, ref
+
+
+def _pixels(driver, el) -> str:
+    return driver.execute_script("return arguments[0].toDataURL('image/png')", el)
+
+
+def _viewer(driver, key):
+    from selenium.webdriver.common.by import By
+
+    el = driver.find_element(By.CSS_SELECTOR, f"[data-viewer='{key}']")
+    driver.execute_script("arguments[0].closest('details').open = true;"
+                          "arguments[0].scrollIntoView({block: 'center'});", el)
+    time.sleep(0.2)
+    return el, el.find_elements(By.CSS_SELECTOR, "canvas.panel-canvas")
+
+
+def _open(driver, out: Path) -> None:
+    driver.get((out / "report.html").resolve().as_uri())
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        left = driver.execute_script(
+            "return [...document.querySelectorAll('[data-viewer]')]"
+            ".filter(v => !v.dataset.ready && !v.dataset.error).length")
+        if left == 0:
+            return
+        time.sleep(0.2)
+    raise AssertionError("viewers did not finish starting within 60 s")
+
+
+def test_every_viewer_starts_without_errors_or_requests(browser, page):
+    out, results, *_ = page
+    _open(browser, out)
+    viewers = browser.execute_script(
+        "return [...document.querySelectorAll('[data-viewer]')].map(v => ["
+        "v.dataset.viewer, v.dataset.ready || '', v.dataset.error || '', v.tabIndex,"
+        "v.querySelectorAll('canvas').length, "
+        "!!v.querySelector('input[type=range][data-exposure]')])")
+    expected = [im["key"] for e in results["experiments"] for g in e["groups"]
+                for im in g["images"]]
+    assert [v[0] for v in viewers] == expected and len(expected) >= 2
+    for key, ready, error, tabindex, canvases, exposure in viewers:
+        assert ready == "1" and not error, (key, error)
+        assert tabindex >= 0 and canvases >= 3 and exposure, key
+    severe = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+    assert not severe, severe
+    # nothing leaves the folder: every resource the page loaded, and every request sent
+    entries = browser.execute_script(
+        "return performance.getEntriesByType('resource').map(e => e.name)")
+    sent = [json.loads(e["message"])["message"] for e in browser.get_log("performance")]
+    urls = entries + [m["params"]["request"]["url"] for m in sent
+                      if m["method"] == "Network.requestWillBeSent"]
+    assert any(u.endswith("viewer.js") for u in urls)
+    bad = [u for u in urls if not u.startswith(("file:", "data:", "blob:"))]
+    assert not bad, bad
+
+
+def test_flip_exposure_zoom_and_readout(browser, page):
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.actions.wheel_input import ScrollOrigin
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+
+    out, _, key, emp, ref = page
+    _open(browser, out)
+    el, canvases = _viewer(browser, key)
+    a, b, err = canvases
+
+    # the readout shows the source floats (to half precision) of the pixel under the cursor
+    w = a.size["width"]
+    h, wi = emp.shape[:2]
+    for fx, fy in ((0.3, 0.7), (-0.41, -0.2)):
+        ActionChains(browser).move_to_element_with_offset(a, int(fx * w / 2),
+                                                          int(fy * w / 2)).perform()
+        ro = el.find_element(By.CSS_SELECTOR, ".readout")
+        x, y = int(ro.get_attribute("data-x")), int(ro.get_attribute("data-y"))
+        assert abs(x - (0.5 + fx / 2) * wi) <= 1.01 and abs(y - (0.5 + fy / 2) * h) <= 1.01
+        shown = {r: [float(v) for v in ro.find_element(
+            By.CSS_SELECTOR, f"[data-value='{r}']").text.split()] for r in ("emp", "ref")}
+        for role, image in (("emp", emp), ("ref", ref)):
+            np.testing.assert_allclose(shown[role], image[y, x].astype(np.float16), rtol=2e-4,
+                                       atol=1e-7, err_msg=role)
+        relmse = np.mean((emp[y, x] - ref[y, x]) ** 2 / (ref[y, x] + 0.01) ** 2)
+        shown_err = float(ro.find_element(By.CSS_SELECTOR, "[data-value='err']").text)
+        assert shown_err == pytest.approx(relmse, rel=5e-3)
+
+    # f flips A and B while the viewer has focus
+    before = [_pixels(browser, c) for c in canvases]
+    browser.execute_script("arguments[0].focus()", el)
+    ActionChains(browser).send_keys("f").perform()
+    after = [_pixels(browser, c) for c in canvases]
+    assert after[0] != before[0] and after[1] != before[1] and after[2] == before[2]
+    assert (a.get_attribute("data-role"), b.get_attribute("data-role")) == ("ref", "emp")
+    assert after[0] == before[1]  # the flip shows B exactly where A was
+    ActionChains(browser).send_keys("f").perform()
+    assert _pixels(browser, a) == before[0]
+
+    # the exposure slider acts on the images, not on the error
+    exposure = el.find_element(By.CSS_SELECTOR, "input[type=range][data-exposure]")
+    exposure.send_keys(Keys.ARROW_LEFT * 15)
+    assert float(exposure.get_attribute("value")) == pytest.approx(-1.5)
+    exposed = [_pixels(browser, c) for c in canvases]
+    assert exposed[0] != before[0] and exposed[1] != before[1] and exposed[2] == before[2]
+
+    # zooming one panel zooms the others
+    ActionChains(browser).scroll_from_origin(ScrollOrigin.from_element(a), 0, -400).perform()
+    time.sleep(0.2)
+    zooms = [float(c.get_attribute("data-zoom")) for c in canvases]
+    assert zooms[0] > 1.5 and zooms[0] == zooms[1] == zooms[2]
+    zoomed = [_pixels(browser, c) for c in canvases]
+    assert zoomed[1] != exposed[1] and zoomed[2] != exposed[2]
+
+    # the equal-time pair is the same viewer's other set
+    browser.execute_script("arguments[0].focus()", el)
+    ActionChains(browser).send_keys("0").send_keys("t").perform()
+    assert el.find_element(By.CSS_SELECTOR, "select[data-set]").get_attribute(
+        "value") == "equal_time"
+    ActionChains(browser).move_to_element_with_offset(a, 0, 0).perform()
+    ro = el.find_element(By.CSS_SELECTOR, ".readout")
+    x, y = int(ro.get_attribute("data-x")), int(ro.get_attribute("data-y"))
+    shown = [float(v) for v in ro.find_element(By.CSS_SELECTOR, "[data-value='emp']").text.split()]
+    np.testing.assert_allclose(shown, ref[y, x].astype(np.float16), rtol=2e-4, atol=1e-7)
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    shot = ARTIFACTS / "report_page_viewer.png"
+    assert browser.save_screenshot(str(shot))
+    print(f"screenshot: {shot}")
+    shutil.copyfile(out / "report.html", ARTIFACTS / "report_page.html")
