@@ -126,9 +126,9 @@ class Page:
             f" &middot; FLIP {im['flip']:.3g}" if im.get("flip") is not None else "")
         sets = "<option value='converged'>converged</option>"
         if et:
-            sets += (f"<option value='equal_time'>equal time {fmt_t(et['time'])} (emp. "
-                     f"{et['emp_spp']} spp, phys. {et['ref_spp']} spp)</option>")
-            stats += (f" &middot; at equal time {fmt_t(et['time'])}: empirical relMSE "
+            sets += f"<option value='equal_time'>equal time ({fmt_t(et['time'])})</option>"
+            stats += (f" &middot; at equal time {fmt_t(et['time'])} (empirical {et['emp_spp']} "
+                      f"spp, physical {et['ref_spp']} spp): empirical relMSE "
                       f"{et['emp_relmse']:.3g}, physical {et['ref_relmse']:.3g} (against the "
                       f"physical converged image)")
         h, w = im.get("shape", [1, 1])[:2]
@@ -297,8 +297,10 @@ class Page:
         if len(found) > 1 and not short:
             return question, "<ul>" + "".join(
                 f"<li><b>{html.escape(t)}</b>: {html.escape(f)}</li>" for t, f in found) + "</ul>"
-        return question, (f"{len(found)} comparisons, each with its finding below." if found
-                          else "")
+        if found:
+            return question, f"{len(found)} comparisons, each with its finding below."
+        first = re.split(r"(?<=\.)\s", sec.get("description", ""), maxsplit=1)[0]
+        return question, rst_inline(first)  # no comparison: what the section does
 
     def section(self, sec: dict) -> str:
         question, answer = self.answer(sec)

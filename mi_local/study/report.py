@@ -1,8 +1,10 @@
-"""The report: ``report.html`` and ``results.json`` from the experiments' sections.
+"""The report folder: ``report.html``, ``results.json``, ``findings.md``.
 
 Every number shown is read from the sections (plain data from
-:mod:`mi_local.study.runner`, figure paths from :mod:`mi_local.study.figures`);
-the summary findings are generated from those numbers by :func:`finding`. Each
+:mod:`mi_local.study.runner`, image, data and figure paths from
+:mod:`mi_local.study.figures`); the summary findings are generated from those
+numbers by :func:`finding`. :mod:`mi_local.study.page` lays the page out; this
+module writes it with its static assets, colour maps and tables as CSV. Each
 section is also kept as ``sections/NAME.json`` beside the report.
 """
 
