@@ -6,6 +6,8 @@ Without chromium the tests skip and say how to install it; under ``CI=true`` the
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import shutil
@@ -15,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mi_local import cli
+from mi_local import cli, metrics
 from mi_local.study import viewer
 
 CHROMIUM, DRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
@@ -69,9 +71,12 @@ def page(tmp_path_factory):
     """A tiny report of one experiment, one viewer's data replaced by known floats."""
     root = tmp_path_factory.mktemp("page")
     out = root / "out"
-    rc = cli.main(["report", "--budget", "tiny", "--only", "lambert_vs_diffuse",
-                   "glossy_refraction", "--out", str(out), "--cache", str(root / "cache"), "-q"])
+    log = io.StringIO()  # not a terminal, as a CI log: no progress bar
+    with contextlib.redirect_stderr(log):
+        rc = cli.main(["report", "--budget", "tiny", "--only", "lambert_vs_diffuse",
+                       "glossy_refraction", "--out", str(out), "--cache", str(root / "cache")])
     assert rc == 0
+    (root / "progress.log").write_text(log.getvalue())
     results = json.loads((out / "results.json").read_text())
     images = [im for e in results["experiments"] for g in e["groups"] for im in g["images"]]
     target = next(im for im in images if im["key"].startswith("glossy_refraction"))
@@ -206,3 +211,135 @@ def test_flip_exposure_zoom_and_readout(browser, page):
     assert browser.save_screenshot(str(shot))
     print(f"screenshot: {shot}")
     shutil.copyfile(out / "report.html", ARTIFACTS / "report_page.html")
+
+
+# ---------------------------------------------------------------- without a browser
+
+
+def test_progress_off_a_terminal_is_one_line_per_experiment(page):
+    log = (page[0].parent / "progress.log").read_text()
+    assert "\r" not in log
+    lines = [line for line in log.splitlines() if line.startswith("[")]
+    assert [line.split(":")[0] for line in lines] == ["[1/2] lambert_vs_diffuse",
+                                                      "[2/2] glossy_refraction"]
+
+
+def test_page_shows_no_literal_markup_and_every_table_as_csv(page):
+    import csv
+    from html.parser import HTMLParser
+
+    out, results, *_ = page
+    text = (out / "report.html").read_text()
+    assert "``" not in text and "<code>" in text
+    assert all(e["description"] for e in results["experiments"])
+    tables, links = [], []
+
+    class Tables(HTMLParser):
+        in_th = False
+
+        def handle_starttag(self, tag, attrs):
+            if tag == "table":
+                tables.append([])
+            elif tag == "th":
+                tables[-1].append("")
+                self.in_th = True
+            elif tag == "a" and dict(attrs).get("href", "").startswith("tables/"):
+                links.append(dict(attrs)["href"])
+
+        def handle_endtag(self, tag):
+            self.in_th = self.in_th and tag != "th"
+
+        def handle_data(self, data):
+            if self.in_th:
+                tables[-1][-1] += data
+
+    Tables().feed(text)
+    assert len(tables) == len(links) >= 4
+    for head, link in zip(tables, links, strict=True):
+        with open(out / link, newline="") as f:
+            rows = list(csv.reader(f))
+        assert rows[0] == head and len(rows) >= 2, link
+
+
+def test_answers_come_first(page):
+    out, results, *_ = page
+    text = (out / "report.html").read_text()
+    first = text.index("class='answers'")
+    assert first < text.index("<h2 id='lambert_vs_diffuse'>")
+    assert first < text.index("data-viewer") and first < text.index("<table")
+    # a section's own question and answer (the findings module's) replace the fallbacks
+    from mi_local.study import page as page_module
+    from mi_local.study.report import finding
+
+    sec = {**results["experiments"][0], "question": "Q: same pixels?", "answer": "A: yes, 0."}
+    html = page_module.Page(finding).section(sec)
+    assert html.index("Q: same pixels?") < html.index("A: yes, 0.") < html.index("<details")
+
+
+def test_relayout_redraws_every_plot_from_results_json(page, tmp_path):
+    out = tmp_path / "copy"
+    shutil.copytree(page[0], out)
+    results = json.loads((out / "results.json").read_text())
+    plots = [f["path"] for e in results["experiments"]
+             for part in (e["groups"], e["brdf"]) for x in part for f in x["figures"]]
+    plots += [f["path"] for e in results["experiments"] if "mapping" in e
+              for f in e["mapping"]["figures"]]
+    assert len(plots) >= 5
+    for path in plots:
+        (out / path).unlink()
+    assert cli.main(["report", "--relayout", "--out", str(out), "--figure-format",
+                     "png,svg,pdf"]) == 0
+    again = json.loads((out / "results.json").read_text())
+    for e in again["experiments"]:
+        for part in (e["groups"], e["brdf"], [e.get("mapping", {"figures": []})]):
+            for fig in (f for x in part for f in x["figures"]):
+                assert (out / fig["path"]).read_bytes()[:4] == b"\x89PNG"
+                assert set(fig["formats"]) == {"svg", "pdf"}
+                assert (out / fig["formats"]["svg"]).read_text().lstrip().startswith("<?xml")
+                assert (out / fig["formats"]["pdf"]).read_bytes()[:5] == b"%PDF-"
+    assert cli.main(["report", "--relayout", "--out", str(out), "--figure-format", "gif"]) == 2
+
+
+def test_a_constant_albedo_is_drawn_as_a_constant():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mi_local.study.figures import plot_albedo
+
+    theta = list(range(0, 90, 5))
+    value = float(np.float32(0.38333334))
+    wobble = [value + (1e-10 if i % 2 else 0.0) for i in range(len(theta))]  # float rounding
+    fig, ax = plt.subplots()
+    plot_albedo(ax, {"label": "lambert", "theta": theta, "empirical": wobble,
+                     "empirical_se": [0.0] * len(theta), "reference": [0.5 - 0.002 * t
+                                                                     for t in theta],
+                     "reference_se": [0.001] * len(theta)})
+    fig.canvas.draw()
+    assert ax.yaxis.get_offset_text().get_text() == ""  # no "1e-10+3.83e-1"
+    lo, hi = ax.get_ylim()
+    assert lo == 0 and hi > 0.5
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["empirical (constant 0.3833)", "physical"]
+    plt.close(fig)
+
+
+def test_viewer_data_round_trips_to_half_precision(tmp_path):
+    rng = np.random.default_rng(1)
+    image = (rng.random((5, 7, 3)) * 3).astype(np.float32)
+    image[0, 0] = [np.nan, np.inf, 1e6]  # non-finite kept, too large clipped to the half max
+    entry = viewer.encode(image)
+    back = viewer.decode(entry)
+    want = np.where(np.isfinite(image), np.clip(image, -65504, 65504), image)
+    np.testing.assert_array_equal(back, want.astype(np.float16).astype(np.float32))
+    finite = image[1:]
+    rel = viewer.write_data(tmp_path, "k", {"converged": (finite, finite * 0.5)},
+                            {"emp": "a", "ref": "b"})
+    data = viewer.read_data(tmp_path / rel)
+    assert set(data["sets"]["converged"]) == {"emp", "ref", "flip"}
+    np.testing.assert_array_equal(viewer.decode(data["sets"]["converged"]["ref"]),
+                                  (finite * 0.5).astype(np.float16).astype(np.float32))
+    _, fmap = metrics.flip(finite, finite * 0.5)
+    np.testing.assert_array_equal(viewer.decode(data["sets"]["converged"]["flip"]),
+                                  fmap.astype(np.float16).astype(np.float32))

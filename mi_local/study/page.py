@@ -165,8 +165,8 @@ class Page:
             "<div class='panels'>" + panel.format(extra="") + panel.format(extra="")
             + panel.format(extra=legend) + "</div>"
             "<div class='readout'><span data-px></span>"
-            "<span><b>empirical</b> <span data-value='emp'>-</span></span>"
-            "<span><b>physical</b> <span data-value='ref'>-</span></span>"
+            f"<span><b>A: {emp}</b> <span data-value='emp'>-</span></span>"
+            f"<span><b>B: {ref}</b> <span data-value='ref'>-</span></span>"
             "<span><b>error</b> <span data-value='err'>-</span></span></div>"
             "<div class='help'>f or hover A/B: flip &middot; wheel or +/-: zoom (all panels) "
             "&middot; drag: pan &middot; double-click or 0: reset &middot; e / E: exposure "
