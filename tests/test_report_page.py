@@ -179,6 +179,12 @@ def test_flip_exposure_zoom_and_readout(browser, page):
     assert after[0] == before[1]  # the flip shows B exactly where A was
     ActionChains(browser).send_keys("f").perform()
     assert _pixels(browser, a) == before[0]
+    # hovering B's button shows B in panel A until the pointer leaves it
+    ActionChains(browser).move_to_element(el.find_element(
+        By.CSS_SELECTOR, "[data-show='ref']")).perform()
+    assert a.get_attribute("data-role") == "ref" and _pixels(browser, a) == before[1]
+    ActionChains(browser).move_to_element(el.find_element(By.CSS_SELECTOR, ".vname")).perform()
+    assert a.get_attribute("data-role") == "emp" and _pixels(browser, a) == before[0]
 
     # the exposure slider acts on the images, not on the error
     exposure = el.find_element(By.CSS_SELECTOR, "input[type=range][data-exposure]")

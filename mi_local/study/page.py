@@ -105,11 +105,13 @@ class Page:
         return ("\n".join(out) + f"</table></div><div class='csv'><a href='{path}'>CSV</a></div>")
 
     @staticmethod
-    def figure(fig: dict) -> str:
+    def figure(fig: dict, image: bool = False) -> str:
+        """A plot (or, ``image``, a rendered image shown large and unsmoothed)."""
         src = html.escape(fig["path"])
         more = "".join(f" &middot; <a href='{html.escape(p)}'>{html.escape(k.upper())}</a>"
                        for k, p in sorted(fig.get("formats", {}).items()))
-        return (f"<figure><a href='{src}'><img src='{src}' alt='{src}' loading='lazy'></a>"
+        return (f"<figure><a href='{src}'><img src='{src}' alt='{src}' loading='lazy'"
+                + (" class='image'" if image else "") + "></a>"
                 f"<figcaption>{html.escape(fig['caption'])}"
                 + (f" <span class='csv'>(also{more[8:]})</span>" if more else "")
                 + "</figcaption></figure>")
@@ -328,7 +330,7 @@ class Page:
             body.append(self.table(t["columns"], [[html.escape(c) for c in row]
                                                   for row in t["cells"]],
                                    f"{sec['name']}.{t['name']}", left={0, len(t["columns"]) - 1}))
-            body.extend(self.figure(f) for f in t.get("figures", []))
+            body.extend(self.figure(f, image=True) for f in t.get("figures", []))
             out.append(f"<details class='more' open><summary>{html.escape(t['title'])}</summary>"
                        + "\n".join(body[1:]) + "</details>")
         comp = ", ".join(f"{html.escape(k)} {fmt_t(v)}" for k, v in sec["compile_seconds"].items()
