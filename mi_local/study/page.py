@@ -306,8 +306,9 @@ class Page:
 
     def section(self, sec: dict) -> str:
         question, answer = self.answer(sec)
+        asked = (f"<span class='q'>{question}</span>" if sec.get("question") else "")  # else the h2
         out = [f"<h2 id='{anchor(sec['name'])}'>{html.escape(sec['title'])}</h2>",
-               f"<div class='section-answer'><span class='q'>{question}</span>{answer}</div>"]
+               f"<div class='section-answer'>{asked}{answer}</div>"]
         if sec.get("description"):
             out.append("<details class='more'><summary>What was measured</summary>"
                        f"<p>{rst_inline(sec['description'])}</p></details>")
