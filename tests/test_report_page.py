@@ -193,6 +193,19 @@ def test_flip_exposure_zoom_and_readout(browser, page):
     exposed = [_pixels(browser, c) for c in canvases]
     assert exposed[0] != before[0] and exposed[1] != before[1] and exposed[2] == before[2]
 
+    # the error metric recolours the error panel only; a channel view changes the images
+    from selenium.webdriver.support.select import Select
+
+    for metric in ("abs", "signed", "flip", "relmse"):
+        Select(el.find_element(By.CSS_SELECTOR, "select[data-metric]")).select_by_value(metric)
+        now = [_pixels(browser, c) for c in canvases]
+        assert now[:2] == exposed[:2] and (now[2] != exposed[2]) == (metric != "relmse"), metric
+    Select(el.find_element(By.CSS_SELECTOR, "select[data-channel]")).select_by_value("0")
+    red = [_pixels(browser, c) for c in canvases]
+    assert red[0] != exposed[0] and red[1] != exposed[1] and red[2] != exposed[2]
+    Select(el.find_element(By.CSS_SELECTOR, "select[data-channel]")).select_by_value("-1")
+    assert [_pixels(browser, c) for c in canvases] == exposed
+
     # zooming one panel zooms the others
     ActionChains(browser).scroll_from_origin(ScrollOrigin.from_element(a), 0, -400).perform()
     time.sleep(0.2)

@@ -143,9 +143,10 @@
 
     bind() {
       const redraw = () => this.update();
-      for (const el of [this.exposure, this.gamma, this.channelSel, this.setSel])
-        if (el) el.addEventListener("input", redraw);
-      if (this.metricSel) this.metricSel.addEventListener("input", () => {
+      // ranges redraw while they move; menus on "change" (what every way of choosing fires)
+      for (const el of [this.exposure, this.gamma]) if (el) el.addEventListener("input", redraw);
+      for (const el of [this.channelSel, this.setSel]) if (el) el.addEventListener("change", redraw);
+      if (this.metricSel) this.metricSel.addEventListener("change", () => {
         this.autoScale = true; this.update();
       });
       if (this.scaleEl) this.scaleEl.addEventListener("input", () => {
@@ -190,7 +191,7 @@
     cycle(sel) {
       if (!sel) return;
       sel.selectedIndex = (sel.selectedIndex + 1) % sel.options.length;
-      sel.dispatchEvent(new Event("input"));
+      sel.dispatchEvent(new Event("change"));
     }
 
     bindCanvas(cv) {
