@@ -34,7 +34,7 @@ def lights() -> dict[str, dict]:
 
 
 def shading_scene(shading: str, light: dict, res: int = 32, spp: int = 4,
-                  ambient: float = 0.05):
+                  ambient: float = 0.05, shadows: bool = True):
     """A phong-shaded icosphere (level 2) on a floor (a flattened cube: a mesh too),
     which it shadows, under one light; only diffuse and glossy surfaces."""
     import mitsuba as mi
@@ -48,7 +48,7 @@ def shading_scene(shading: str, light: dict, res: int = 32, spp: int = 4,
          "specular_reflectance": 0.3, "exponent": 20}))
     return mi.load_dict({
         "type": "scene",
-        "integrator": {"type": "whitted", "shading": shading,
+        "integrator": {"type": "whitted", "shading": shading, "shadows": shadows,
                        "ambient": {"type": "rgb", "value": ambient}},
         "sensor": {"type": "perspective", "fov": 40,
                    "to_world": T().look_at([0.3, 1.6, 4.5], [0, -0.3, 0], [0, 1, 0]),
@@ -71,7 +71,10 @@ def main() -> None:
     images = {}
     for name, light in lights().items():
         for mode in MODES:
-            images[f"{mode}-{name}"] = np.array(mi.render(shading_scene(mode, light), seed=1))
+            for shadows in (True, False):
+                key = f"{mode}-{name}" + ("" if shadows else "-noshadows")
+                images[key] = np.array(mi.render(shading_scene(mode, light, shadows=shadows),
+                                                 seed=1))
     DATA.parent.mkdir(exist_ok=True)
     np.savez_compressed(DATA, **images)
     print(f"{DATA}: {sorted(images)}")
