@@ -272,6 +272,9 @@ def quad_samples(shading: str, normals=QUAD_N, n: int = 400):
                 bsdf=mi.load_dict({"type": "diffuse", "reflectance": KD}))
     s = mi.load_dict({
         "type": "scene", "quad": quad,
+        # the viewer of the per-vertex lighting: sample() outside a render takes sensor 0
+        "sensor": {"type": "perspective", "to_world": T().look_at(EYE.tolist(), [0, 0, 0],
+                                                                  [0, 1, 0])},
         "integrator": {"type": "whitted", "shading": shading, "ambient": rgb(LA)},
         "light": {"type": "d3dpoint", "position": LIGHT_P.tolist(), "intensity": INTENSITY},
     })

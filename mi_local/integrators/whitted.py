@@ -116,12 +116,16 @@ Unpolarized variants (RGB, mono, spectral).
 
 from __future__ import annotations
 
+import time
 from typing import NamedTuple
 
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from mi_local.integrators import _whitted_shading as shading_table
+from mi_local.integrators._whitted_shading import face_averaged_normals
+from mi_local.integrators._whitted_shading import is_scalar as _is_scalar
 from mi_local.lobes import logical_not
 from mi_local.params import (
     ParameterError,
@@ -133,23 +137,11 @@ from mi_local.params import (
 )
 from mi_local.plugin import IntegratorPlugin
 
+__all__ = ["SHADINGS", "Whitted", "face_averaged_normals", "russian_roulette"]
+
 SHADINGS = ("phong", "gouraud", "flat")
 _UNLIMITED = 2**31 - 1
 _RR_MAX = 0.95  # path.cpp's cap on the survival probability
-
-
-def face_averaged_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Vertex normals as the normalized average of the adjacent unit face normals."""
-    p = positions.reshape(-1, 3).astype(np.float64)
-    f = faces.reshape(-1, 3).astype(np.int64)
-    fn = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
-    length = np.linalg.norm(fn, axis=1, keepdims=True)
-    fn = np.divide(fn, length, out=np.zeros_like(fn), where=length > 0)
-    n = np.zeros_like(p)
-    for j in range(3):
-        np.add.at(n, f[:, j], fn)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.divide(n, length, out=np.zeros_like(n), where=length > 0).astype(np.float32)
 
 
 def _get_int(props, name: str, default: int, minimum: int) -> int:
@@ -161,11 +153,6 @@ def _get_int(props, name: str, default: int, minimum: int) -> int:
     if value < minimum:
         raise ParameterError("whitted", name, f"must be >= {minimum} (got {value})")
     return value
-
-
-def _is_scalar() -> bool:
-    """True in scalar variants, where a "lane" is one Python value and may be skipped."""
-    return not dr.is_jit_v(mi.Float)
 
 
 def russian_roulette(beta: mi.Spectrum, eta: mi.Float, depth: mi.UInt32, rr_depth: int,
@@ -184,29 +171,20 @@ def russian_roulette(beta: mi.Spectrum, eta: mi.Float, depth: mi.UInt32, rr_dept
     return beta, active & (logical_not(roulette) | (sample < q))
 
 
-class MeshData(NamedTuple):
-    """One triangle mesh of the scene, as the flat and Gouraud modes read it."""
-
-    ptr: object  # what si.shape is compared with: mi.ShapePtr of the mesh (scalar: the mesh)
-    faces: object  # 3 indices per triangle
-    positions: object  # 3 floats per vertex
-    texcoords: object  # 2 floats per vertex, or None
-    #: Gouraud: 3 floats per vertex (the mesh's, or face-averaged), numpy (n, 3) in scalar
-    #: variants; None otherwise
-    normals: object
-    flipped: bool
-
-
 class Prepared(NamedTuple):
-    """What a render needs from the scene, computed on the CPU once per render."""
+    """What a render needs from the scene, computed once per render."""
 
     scene: object
     has_meshes: bool
-    #: every mesh's buffers (flat and Gouraud only). Vectorised variants gather from
-    #: them directly, with no call through ``mi.MeshPtr``: such a call is traced for
-    #: every shape registered in the variant, those of other scenes alive included, and
-    #: failed there ("attempted to gather from an empty array")
-    meshes: tuple = ()
+    #: flat and Gouraud only: the meshes concatenated (``_whitted_shading.MeshTable``)
+    table: object = None
+    #: every shape of the scene is a triangle mesh: no per-pixel lighting is traced
+    all_meshes: bool = False
+    #: the camera's position, the viewer of the per-vertex (per-face) lighting
+    viewer: object = None
+    #: the lit colour of each vertex (Gouraud) or face (flat); None in spectral
+    #: variants, which light the hit's vertices per hit (see the docstring)
+    colours: object = None
 
 
 class Whitted(IntegratorPlugin):
@@ -229,6 +207,9 @@ class Whitted(IntegratorPlugin):
         self.m_shading = get_choice(props, self.NAME, "shading", "phong", SHADINGS)
         self.m_max_depth = _get_int(props, "max_depth", 8, -1)
         self.m_rr_depth = _get_int(props, "rr_depth", 5, 1)
+        self.m_vertex_samples = _get_int(props, "vertex_samples", 64, 1)
+        #: wall time of the last per-vertex (per-face) lighting pass, reported apart
+        self.vertex_pass_seconds = 0.0
         self.m_warned = False
         self.m_prepared = None  # set by render() for the sample() calls of that render
 
@@ -247,7 +228,7 @@ class Whitted(IntegratorPlugin):
         return (
             f"Whitted[ambient={self.m_ambient}, shadows={self.m_shadows}, "
             f"shading={self.m_shading!r}, max_depth={self.m_max_depth}, "
-            f"rr_depth={self.m_rr_depth}]"
+            f"rr_depth={self.m_rr_depth}, vertex_samples={self.m_vertex_samples}]"
         )
 
     # ---------------------------------------------------------- preparation
@@ -265,14 +246,17 @@ class Whitted(IntegratorPlugin):
             # re-entered: the base's C++ render dispatches back here through
             # the trampoline when it was called from Python
             return super().render(scene, sensor, seed, spp, develop, evaluate)
-        self.m_prepared = self._prepare(scene)
+        if isinstance(sensor, int):
+            sensor = scene.sensors()[sensor]
+        self.m_prepared = self._prepare(scene, sensor, seed)
         try:
             return super().render(scene, sensor, seed, spp, develop, evaluate)
         finally:
             self.m_prepared = prepared
 
-    def _prepare(self, scene) -> Prepared:
-        """Per-render set-up: the non-mesh warning and face-averaged vertex normals."""
+    def _prepare(self, scene, sensor=None, seed: int = 0) -> Prepared:
+        """Per-render set-up: the non-mesh warning, the meshes' concatenated buffers and,
+        for flat and Gouraud shading, the per-vertex (per-face) lighting pass."""
         shapes = scene.shapes()
         meshes = [s for s in shapes if s.is_mesh()]
         if self.m_shading != "phong" and len(meshes) < len(shapes) and not self.m_warned:
@@ -281,25 +265,78 @@ class Whitted(IntegratorPlugin):
                 f"whitted: shading={self.m_shading!r} applies to triangle meshes only; "
                 "the other shapes of the scene are lit per pixel"
             )
-        if self.m_shading == "phong":
+        if self.m_shading == "phong" or not meshes:
             return Prepared(scene, bool(meshes))
-        return Prepared(scene, bool(meshes), tuple(self._mesh_data(mesh) for mesh in meshes))
+        if sensor is None:
+            sensor = scene.sensors()[0]
+        viewer = sensor.world_transform() @ mi.Point3f(0.0)
+        table = shading_table.build(meshes)
+        colours = None
+        if not mi.is_spectral:
+            t0 = time.perf_counter()
+            colours = self._light_elements(scene, table, viewer, seed)
+            if not _is_scalar():
+                dr.eval(colours)
+                dr.sync_thread()
+            self.vertex_pass_seconds = time.perf_counter() - t0
+        return Prepared(scene, True, table, len(meshes) == len(shapes), viewer, colours)
 
-    def _mesh_data(self, mesh) -> MeshData:
-        """A mesh's buffers as they are (so AD through them keeps working), with
-        face-averaged normals for a Gouraud-shaded mesh that has none."""
-        positions, faces = mesh.vertex_positions_buffer(), mesh.faces_buffer()
-        texcoords = mesh.vertex_texcoords_buffer() if mesh.has_vertex_texcoords() else None
-        normals = None
-        if self.m_shading == "gouraud":
-            if mesh.has_vertex_normals():
-                normals = mesh.vertex_normals_buffer()
+    def element_samples(self, scene) -> int:
+        """Samples per vertex (face) of the lighting pass: ``vertex_samples`` when an
+        emitter is not a delta light, else 1 (a delta light's one sample is exact)."""
+        stochastic = any(not mi.has_flag(e.flags(), mi.EmitterFlags.Delta)
+                         for e in scene.emitters())
+        return self.m_vertex_samples if stochastic else 1
+
+    def _light_elements(self, scene, table, viewer, seed: int):
+        """The camera-view local lighting of every vertex (Gouraud) or face (flat) of
+        every mesh, in one vectorised evaluation (a raveled Spectrum per element)."""
+        per_face = self.m_shading == "flat"
+        count = table.face_count if per_face else table.vertex_count
+        samples = self.element_samples(scene)
+        sampler = mi.load_dict({"type": "independent"})
+        if _is_scalar():
+            return self._light_elements_scalar(scene, table, viewer, seed, sampler, samples)
+        el = shading_table.elements(table, per_face, samples)
+        si = dr.zeros(mi.SurfaceInteraction3f, count * samples)
+        si.p, si.n, si.uv, si.shape = el.p, el.n, el.uv, el.shape
+        si.sh_frame = mi.Frame3f(el.n)
+        si.wi = si.to_local(dr.normalize(viewer - el.p))
+        sampler.seed(seed, count * samples)
+        smooth = mi.has_flag(el.bsdf.flags(), mi.BSDFFlags.Smooth)
+        light = self._light_at(scene, sampler, el.bsdf, si, smooth)
+        if samples > 1:
+            light = dr.block_sum(light, samples) * (1.0 / samples)
+        return dr.ravel(light)
+
+    def _light_elements_scalar(self, scene, table, viewer, seed, sampler, samples):
+        """Scalar variants: the same pass, one element at a time (a list of Spectrum)."""
+        per_face = self.m_shading == "flat"
+        sampler.seed(seed)
+        firsts = np.array([first for _, first, _ in table.offsets])
+        first_vertices = np.array([first for _, _, first in table.offsets])
+        colours = []
+        for k in range(table.face_count if per_face else table.vertex_count):
+            if per_face:
+                mesh = table.offsets[int(np.searchsorted(firsts, k, "right")) - 1][0]
+                face = table.faces[k]
+                p = [mi.Point3f(*table.positions[i]) for i in face]
+                n = table.face_sign[k] * dr.normalize(dr.cross(p[1] - p[0], p[2] - p[0]))
+                point, uv = (p[0] + p[1] + p[2]) * (1.0 / 3.0), table.texcoords[face].mean(0)
             else:
-                normals = face_averaged_normals(np.array(positions), np.array(faces))
-                if not _is_scalar():
-                    normals = mi.Float(normals.ravel())
-        return MeshData(mesh if _is_scalar() else mi.ShapePtr(mesh), faces, positions,
-                        texcoords, normals, bool(mesh.has_flipped_normals()))
+                mesh = table.offsets[int(np.searchsorted(first_vertices, k, "right")) - 1][0]
+                point, n, uv = mi.Point3f(*table.positions[k]), table.normals[k], table.texcoords[k]
+            si = dr.zeros(mi.SurfaceInteraction3f)
+            si.p, si.n, si.uv = point, mi.Normal3f(*n), mi.Point2f(*uv)
+            si.sh_frame = mi.Frame3f(si.n)
+            si.wi = si.to_local(dr.normalize(viewer - point))
+            bsdf = mesh.bsdf()
+            smooth = mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+            total = mi.Spectrum(0.0)
+            for _ in range(samples):
+                total += self._light_at(scene, sampler, bsdf, si, smooth)
+            colours.append(total * (1.0 / samples))
+        return colours
 
     # ------------------------------------------------------- local lighting
 
@@ -318,8 +355,8 @@ class Whitted(IntegratorPlugin):
             result += dr.select(lit, f * weight, 0.0)
         return dr.select(active, result, 0.0)
 
-    def _vertex_si(self, si, ray, p, n_geo, n_shading, uv, use):
-        """``si`` moved to point ``p`` with normals n_geo / n_shading, seen from ray.o."""
+    def _vertex_si(self, si, viewer, p, n_geo, n_shading, uv, use):
+        """``si`` moved to point ``p`` with normals n_geo / n_shading, seen from ``viewer``."""
         s = mi.SurfaceInteraction3f(si)
         s.p = dr.select(use, p, si.p)
         s.n = dr.select(use, n_geo, si.n)
@@ -330,86 +367,90 @@ class Whitted(IntegratorPlugin):
             dr.select(use, frame.n, si.sh_frame.n),
         )
         s.uv = dr.select(use, uv, si.uv)
-        wi_world = dr.normalize(ray.o - s.p)
-        s.wi = dr.select(use, s.to_local(wi_world), si.wi)
+        s.wi = dr.select(use, s.to_local(dr.normalize(viewer - s.p)), si.wi)
         return s
 
-    def _triangle(self, prepared: Prepared, si, active):
-        """The hit triangle: (is a mesh, vertex positions, texcoords, vertex normals or
-        None, normal sign), gathered from the buffer of the mesh ``si`` hit."""
-        scalar = _is_scalar()
-        uv_default = [mi.Point2f(0, 0), mi.Point2f(1, 0), mi.Point2f(0, 1)]
-        if scalar:  # si.shape is the Mesh itself: no vectorised call to go wrong
-            mesh = si.shape
-            face = mesh.face_indices(si.prim_index, True)
-            p = [mesh.vertex_position(face[j], True) for j in range(3)]
-            uv = ([mesh.vertex_texcoord(face[j], True) for j in range(3)]
-                  if mesh.has_vertex_texcoords() else uv_default)
-            normals = None
-            if self.m_shading == "gouraud":
-                data = next(m for m in prepared.meshes if m.ptr == mesh)
-                normals = [mesh.vertex_normal(face[j], True) if mesh.has_vertex_normals()
-                           else mi.Vector3f(*data.normals[face[j]]) for j in range(3)]
-            return True, p, uv, normals, -1.0 if mesh.has_flipped_normals() else 1.0
-        is_mesh = mi.Bool(False)
-        p = [mi.Point3f(0.0) for _ in range(3)]
-        uv = list(uv_default)
-        normals = [mi.Normal3f(0.0) for _ in range(3)] if self.m_shading == "gouraud" else None
-        sign = mi.Float(1.0)
-        for mesh in prepared.meshes:  # a scene's meshes are few; each costs a compare
-            hit = active & (si.shape == mesh.ptr)
-            is_mesh |= hit
-            face = dr.gather(mi.Vector3u, mesh.faces, si.prim_index, hit)
-            for j in range(3):
-                p[j] = dr.select(hit, dr.gather(mi.Point3f, mesh.positions, face[j], hit), p[j])
-                if mesh.texcoords is not None:
-                    uv[j] = dr.select(hit, dr.gather(mi.Point2f, mesh.texcoords, face[j], hit),
-                                      uv[j])
-                if normals is not None:
-                    normals[j] = dr.select(
-                        hit, dr.gather(mi.Normal3f, mesh.normals, face[j], hit), normals[j])
-            if mesh.flipped:
-                sign = dr.select(hit, -1.0, sign)
-        return is_mesh, p, uv, normals, sign
-
-    def _local(self, scene, sampler, ray, si, bsdf, active, prepared: Prepared):
-        scalar = _is_scalar()
-        if self.m_shading == "phong" or not prepared.has_meshes or (
-            scalar and not (active and si.shape.is_mesh())
-        ):
-            return self._light_at(scene, sampler, bsdf, si, active)
-
-        is_mesh, p, uv, vertex_normals, sign = self._triangle(prepared, si, active)
-        n_face = mi.Normal3f(sign * dr.normalize(dr.cross(p[1] - p[0], p[2] - p[0])))
-
-        if self.m_shading == "flat":
-            centroid = (p[0] + p[1] + p[2]) * (1.0 / 3.0)
-            s = self._vertex_si(
-                si, ray, centroid, n_face, n_face, (uv[0] + uv[1] + uv[2]) * (1.0 / 3.0), is_mesh
-            )
-            return self._light_at(scene, sampler, bsdf, s, active)
-
-        # gouraud: the lighting at the three vertices, interpolated
-        normals = [mi.Normal3f(sign * dr.normalize(n)) for n in vertex_normals]
-
-        e1, e2, v = p[1] - p[0], p[2] - p[0], si.p - p[0]
+    @staticmethod
+    def _barycentrics(p, x, use):
+        """The weights of the triangle ``p``'s vertices at its point ``x``."""
+        e1, e2, v = p[1] - p[0], p[2] - p[0], x - p[0]
         d11, d12, d22 = dr.dot(e1, e1), dr.dot(e1, e2), dr.dot(e2, e2)
         v1, v2 = dr.dot(v, e1), dr.dot(v, e2)
         denom = d11 * d22 - d12 * d12
         inv = dr.select(denom > 0, dr.rcp(dr.select(denom > 0, denom, 1.0)), 0.0)
         b1 = (d22 * v1 - d12 * v2) * inv
         b2 = (d11 * v2 - d12 * v1) * inv
-        weights = [
-            dr.select(is_mesh, 1.0 - b1 - b2, 1.0),
-            dr.select(is_mesh, b1, 0.0),
-            dr.select(is_mesh, b2, 0.0),
-        ]
+        return [dr.select(use, 1.0 - b1 - b2, 0.0), dr.select(use, b1, 0.0),
+                dr.select(use, b2, 0.0)]
+
+    def _lit_per_hit(self, scene, sampler, si, bsdf, prepared: Prepared, p, uv, normals, sign,
+                     use):
+        """Spectral variants (no stored colours: each sample has its own wavelengths):
+        the same camera-view lighting, evaluated at the hit's vertices (centroid)."""
+        n_face = mi.Normal3f(sign * dr.normalize(dr.cross(p[1] - p[0], p[2] - p[0])))
+        if self.m_shading == "flat":
+            s = self._vertex_si(si, prepared.viewer, (p[0] + p[1] + p[2]) * (1.0 / 3.0), n_face,
+                                n_face, (uv[0] + uv[1] + uv[2]) * (1.0 / 3.0), use)
+            return self._light_at(scene, sampler, bsdf, s, use)
+        weights = self._barycentrics(p, si.p, use)
         result = mi.Spectrum(0.0)
         for j in range(3):
-            s = self._vertex_si(si, ray, p[j], n_face, normals[j], uv[j], is_mesh)
-            use = active if j == 0 else is_mesh
+            s = self._vertex_si(si, prepared.viewer, p[j], n_face, normals[j], uv[j], use)
             result += weights[j] * self._light_at(scene, sampler, bsdf, s, use)
-        return dr.select(active, result, 0.0)
+        return result
+
+    def _local(self, scene, sampler, ray, si, bsdf, active, prepared: Prepared):
+        if self.m_shading == "phong" or not prepared.has_meshes:
+            return self._light_at(scene, sampler, bsdf, si, active)
+        if _is_scalar():
+            return self._local_scalar(scene, sampler, si, bsdf, active, prepared)
+        table = prepared.table
+        # one gather finds the hit shape's first triangle, whatever the mesh count
+        offset = dr.gather(mi.UInt32, table.offsets, dr.reinterpret_array(mi.UInt32, si.shape),
+                           active)
+        is_mesh = active & (offset != shading_table.NOT_MESH)
+        face_index = offset + si.prim_index
+        if prepared.colours is not None and self.m_shading == "flat":
+            lit = dr.gather(mi.Spectrum, prepared.colours, face_index, is_mesh)
+        else:
+            face = dr.gather(mi.Vector3u, table.faces, face_index, is_mesh)
+            p = [dr.gather(mi.Point3f, table.positions, face[j], is_mesh) for j in range(3)]
+            if prepared.colours is not None:  # Gouraud: interpolate the vertex colours
+                weights = self._barycentrics(p, si.p, is_mesh)
+                lit = mi.Spectrum(0.0)
+                for j in range(3):
+                    lit += weights[j] * dr.gather(mi.Spectrum, prepared.colours, face[j], is_mesh)
+            else:
+                uv = [dr.gather(mi.Point2f, table.texcoords, face[j], is_mesh) for j in range(3)]
+                normals = [dr.gather(mi.Normal3f, table.normals, face[j], is_mesh)
+                           for j in range(3)]
+                sign = dr.gather(mi.Float, table.face_sign, face_index, is_mesh)
+                lit = self._lit_per_hit(scene, sampler, si, bsdf, prepared, p, uv, normals, sign,
+                                        is_mesh)
+        if prepared.all_meshes:  # a construction-time fact: no per-pixel lighting traced
+            return dr.select(is_mesh, lit, 0.0)
+        return dr.select(is_mesh, lit,
+                         self._light_at(scene, sampler, bsdf, si, active & logical_not(is_mesh)))
+
+    def _local_scalar(self, scene, sampler, si, bsdf, active, prepared: Prepared):
+        """Scalar variants: one lane, found by a Python search (nothing is traced)."""
+        if not (active and si.shape.is_mesh()):
+            return self._light_at(scene, sampler, bsdf, si, active)
+        table = prepared.table
+        first = next(f for mesh, f, _ in table.offsets if mesh == si.shape)
+        face_index = first + int(si.prim_index)
+        if prepared.colours is not None and self.m_shading == "flat":
+            return prepared.colours[face_index]
+        face = [int(i) for i in table.faces[face_index]]
+        p = [mi.Point3f(*table.positions[i]) for i in face]
+        if prepared.colours is None:
+            return self._lit_per_hit(
+                scene, sampler, si, bsdf, prepared, p, [mi.Point2f(*table.texcoords[i]) for i in face],
+                [mi.Normal3f(*table.normals[i]) for i in face], float(table.face_sign[face_index]),
+                True)
+        weights = self._barycentrics(p, si.p, True)
+        return sum((weights[j] * prepared.colours[face[j]] for j in range(1, 3)),
+                   weights[0] * prepared.colours[face[0]])
 
     # ----------------------------------------------------------- the kernel
 
