@@ -81,9 +81,11 @@ def _unit_rows(n: np.ndarray) -> np.ndarray:
     return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
 
 
-def build(meshes: list) -> MeshTable:
-    """The concatenation of ``meshes``' buffers. Vectorised variants keep the
-    positions as the meshes' own arrays (``dr.concat``), so AD through them works."""
+def build(meshes: list, shapes: list) -> MeshTable:
+    """The concatenation of ``meshes``' buffers; ``offsets`` covers every one of
+    ``shapes`` (the scene's: a hit on any of them indexes it). Vectorised variants
+    keep the positions as the meshes' own arrays (``dr.concat``), so AD through
+    them works."""
     scalar = is_scalar()
     faces, positions, normals, uvs, offsets, signs = [], [], [], [], [], []
     vertex_bsdf, vertex_shape, face_bsdf, face_shape = [], [], [], []
@@ -121,7 +123,7 @@ def build(meshes: list) -> MeshTable:
         return MeshTable(faces_np, np.concatenate(positions), normals_np, uvs_np,
                          np.concatenate(signs), None, None, None, None, offsets, first_vertex,
                          first_face)
-    table = np.full(max(i for i, _ in offsets) + 1, NOT_MESH, np.uint32)
+    table = np.full(max(registry_id(shape) for shape in shapes) + 1, NOT_MESH, np.uint32)
     for shape_id, first in offsets:
         table[shape_id] = first
     return MeshTable(

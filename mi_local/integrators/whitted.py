@@ -270,7 +270,7 @@ class Whitted(IntegratorPlugin):
         if sensor is None:
             sensor = scene.sensors()[0]
         viewer = sensor.world_transform() @ mi.Point3f(0.0)
-        table = shading_table.build(meshes)
+        table = shading_table.build(meshes, shapes)
         colours = None
         if not mi.is_spectral:
             t0 = time.perf_counter()
