@@ -1,12 +1,85 @@
 """The lights and the local-illumination integrator as Mitsuba dicts, for the
 plugin benchmark: ``d3dpoint`` vs ``point`` and ``d3dspot`` vs ``spot`` (same
 scene, same integrator, the same image for d3dpoint), ``whitted`` vs ``direct``
-(the same image for a single point light on diffuse surfaces).
+(the same image for a single point light on diffuse surfaces), and whitted's
+three shading modes against ``direct`` on the scene made of meshes only (where
+flat and Gouraud shading apply everywhere), and on 64 icospheres as 64 meshes
+and merged into one (Mitsuba's ``merge`` shape): the same geometry, so the two
+ratios to ``direct`` differ only by what the mesh count costs.
 
 ``bench_cases(res)`` gives the pairs for experiments/bench_plugins.py.
 """
 
 from __future__ import annotations
+
+from mi_local.study.resources import folder
+
+
+def _integrator(integrator: str, shading: str | None) -> dict:
+    integ = {"type": integrator}
+    if integrator in ("path", "volpath", "ptracer"):
+        integ["max_depth"] = 4
+    if shading is not None:
+        integ["shading"] = shading
+    return integ
+
+
+def _sensor(res: int, spp: int, origin: list) -> dict:
+    import mitsuba as mi
+
+    return {
+        "type": "perspective", "fov": 40.0,
+        "to_world": mi.ScalarTransform4f().look_at(origin=origin, target=[0, 0, 0],
+                                                   up=[0, 1, 0]),
+        "sampler": {"type": "independent", "sample_count": spp},
+        "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"},
+                 "pixel_format": "rgb"},
+    }
+
+
+def mesh_scene(light: dict, integrator: str, res: int = 256, shading: str | None = None
+               ) -> dict:
+    """light_scene's floor, sphere and cube as triangle meshes: a flattened cube, the
+    1280-triangle icosphere (scenes/meshes/icosphere_3.ply) and the cube."""
+    import mitsuba as mi
+
+    T = mi.ScalarTransform4f
+    scene = light_scene(light, integrator, res, shading=shading)
+    scene["floor"] = {"type": "cube",
+                      "to_world": T().translate([0, -1.001, 0]).scale([4, 0.001, 4]),
+                      "bsdf": scene["floor"]["bsdf"]}
+    scene["ball"] = {"type": "ply", "filename": str(folder("scenes") / "meshes" / "icosphere_3.ply"),
+                     "to_world": T().translate([-0.8, 0, 0]), "bsdf": scene["ball"]["bsdf"]}
+    return scene
+
+
+def sphere_grid_scene(light: dict, integrator: str, merged: bool, res: int = 256,
+                      shading: str | None = None) -> dict:
+    """64 icospheres (320 triangles each), diffuse: 64 meshes, each with a BSDF of its
+    own (their red differs by 1e-3 from one to the next: identical ones would be
+    deduplicated and the meshes merged by the loader), or the same merged into one
+    mesh (``merge``, with one shared BSDF)."""
+    import mitsuba as mi
+
+    T = mi.ScalarTransform4f
+    ply = str(folder("scenes") / "meshes" / "icosphere_2.ply")
+    material = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.7, 0.3, 0.2]}}
+    spheres = {f"s{k}": {"type": "ply", "filename": ply,
+                         "to_world": T().translate([(k % 8 - 3.5) * 0.6, (k // 8 - 3.5) * 0.6, 0])
+                         .scale(0.25),
+                         "bsdf": {"type": "ref", "id": "material"} if merged else {
+                             "type": "diffuse", "reflectance": {
+                                 "type": "rgb", "value": [0.7 - 1e-3 * k, 0.3, 0.2]}}}
+               for k in range(64)}
+    scene = {"type": "scene", "integrator": _integrator(integrator, shading),
+             "sensor": _sensor(res, 16, [0, 0, 7]),
+             "light": light}
+    if merged:
+        scene["material"] = material
+        scene["spheres"] = {"type": "merge", **spheres}
+    else:
+        scene.update(spheres)
+    return scene
 
 
 def light_scene(light: dict, integrator: str = "path", res: int = 256, spp: int = 16,
@@ -15,21 +88,10 @@ def light_scene(light: dict, integrator: str = "path", res: int = 256, spp: int 
     import mitsuba as mi
 
     T = mi.ScalarTransform4f
-    integ = {"type": integrator}
-    if integrator in ("path", "volpath", "ptracer"):
-        integ["max_depth"] = 4
-    if shading is not None:
-        integ["shading"] = shading
     return {
         "type": "scene",
-        "integrator": integ,
-        "sensor": {
-            "type": "perspective", "fov": 40.0,
-            "to_world": T().look_at(origin=[0, 2, 6], target=[0, 0, 0], up=[0, 1, 0]),
-            "sampler": {"type": "independent", "sample_count": spp},
-            "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"},
-                     "pixel_format": "rgb"},
-        },
+        "integrator": _integrator(integrator, shading),
+        "sensor": _sensor(res, spp, [0, 2, 6]),
         "floor": {"type": "rectangle",
                   "to_world": T().translate([0, -1, 0]).rotate([1, 0, 0], -90).scale(4),
                   "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb",
@@ -71,4 +133,21 @@ def bench_cases(res: int = 256) -> list[dict]:
          "ours": light_scene({"type": "point", **point}, "whitted", res, shading="gouraud"),
          "builtin": light_scene({"type": "point", **point}, "direct", res),
          "ours_name": "whitted/gouraud", "builtin_name": "direct", "goal": None},
+    ] + [
+        {"label": f"whitted shading={mode} vs direct (meshes only)",
+         "ours": mesh_scene({"type": "point", **point}, "whitted", res, shading=mode),
+         "builtin": mesh_scene({"type": "point", **point}, "direct", res),
+         "ours_name": f"whitted/{mode}", "builtin_name": "direct",
+         "goal": 1.0 if mode == "gouraud" else None}
+        for mode in ("flat", "gouraud", "phong")
+    ] + [
+        {"label": f"whitted shading=gouraud vs direct (64 icospheres, {how})",
+         "ours": sphere_grid_scene({"type": "point", "position": [1, 2, 6],
+                                    "intensity": {"type": "rgb", "value": 40}}, "whitted",
+                                   merged, res, shading="gouraud"),
+         "builtin": sphere_grid_scene({"type": "point", "position": [1, 2, 6],
+                                       "intensity": {"type": "rgb", "value": 40}}, "direct",
+                                      merged, res),
+         "ours_name": "whitted/gouraud", "builtin_name": "direct", "goal": None}
+        for merged, how in ((True, "1 mesh"), (False, "64 meshes"))
     ]

@@ -1,6 +1,7 @@
 """Plugin benchmark: each mi_local plugin beside its nearest Mitsuba built-in.
 
     python experiments/bench_plugins.py [--spp 64] [--res 256] [--repeats 5] [--markdown]
+                                        [--only TEXT ...]
 
 Both members of a pair render the same scene at the same spp in this one run,
 interleaved (A B A B ...) so that machine load affects both alike; the table

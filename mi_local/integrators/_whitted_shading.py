@@ -56,6 +56,27 @@ def registry_id(obj) -> int:
     return int(dr.reinterpret_array(mi.UInt32, ptr)[0])
 
 
+def buffers_key(scene, meshes: list) -> tuple | None:
+    """What identifies the meshes' current buffers without reading them back: the JIT
+    and AD variable indices of each buffer (``params.update()`` makes new ones); None
+    in scalar variants (no indices: their table is built again, untraced, each time).
+    Whoever keeps a table under this key keeps ``buffers(meshes)`` alive with it, so
+    that no index is reused while the key is held."""
+    if is_scalar():
+        return None
+    return (id(scene),) + tuple((b.index, b.index_ad) for b in buffers(meshes))
+
+
+def buffers(meshes: list) -> list:
+    """The buffers a table is built from (positions, faces, normals of each mesh)."""
+    out = []
+    for mesh in meshes:
+        out += [mesh.vertex_positions_buffer(), mesh.faces_buffer()]
+        if mesh.has_vertex_normals():
+            out.append(mesh.vertex_normals_buffer())
+    return out
+
+
 class MeshTable(NamedTuple):
     """Every triangle mesh of a scene, concatenated (see the module's docstring)."""
 
@@ -74,6 +95,12 @@ class MeshTable(NamedTuple):
     offsets: object
     vertex_count: int
     face_count: int
+
+
+def _jit(cls, values: np.ndarray):
+    """A drjit array of its own memory: one made from numpy may alias the numpy
+    buffer, whose alignment drjit writes into the kernel (a new compile each render)."""
+    return dr.copy(cls(np.ascontiguousarray(values).ravel()))
 
 
 def _unit_rows(n: np.ndarray) -> np.ndarray:
@@ -127,11 +154,11 @@ def build(meshes: list, shapes: list) -> MeshTable:
     for shape_id, first in offsets:
         table[shape_id] = first
     return MeshTable(
-        mi.UInt32(faces_np.ravel()), dr.concat(positions) if len(positions) > 1 else positions[0],
-        mi.Float(normals_np.ravel()), mi.Float(uvs_np.ravel()), mi.Float(np.concatenate(signs)),
-        mi.UInt32(np.concatenate(vertex_bsdf)), mi.UInt32(np.concatenate(vertex_shape)),
-        mi.UInt32(np.concatenate(face_bsdf)), mi.UInt32(np.concatenate(face_shape)),
-        mi.UInt32(table), first_vertex, first_face)
+        _jit(mi.UInt32, faces_np), dr.concat(positions) if len(positions) > 1 else positions[0],
+        _jit(mi.Float, normals_np), _jit(mi.Float, uvs_np), _jit(mi.Float, np.concatenate(signs)),
+        _jit(mi.UInt32, np.concatenate(vertex_bsdf)), _jit(mi.UInt32, np.concatenate(vertex_shape)),
+        _jit(mi.UInt32, np.concatenate(face_bsdf)), _jit(mi.UInt32, np.concatenate(face_shape)),
+        _jit(mi.UInt32, table), first_vertex, first_face)
 
 
 class Elements(NamedTuple):

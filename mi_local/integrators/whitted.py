@@ -32,14 +32,15 @@ At every hit it computes the lecture's
   that the radiance scaling of a refraction (1/eta^2 entering glass) does not
   end paths inside glass early; survivors are divided by that probability.
 
-Scene preparation (the warning about non-mesh shapes, the face-averaged vertex
-normals of meshes without normals, the mesh buffers that flat and Gouraud
-shading gather from) runs once per ``render`` call, in
-``render()``, before Mitsuba's own ``SamplingIntegrator.render`` calls
-``sample()`` for each pass; ``render_forward`` / ``render_backward`` go through
-``render()`` too. A scene changed with ``params.update()`` is prepared again on
-its next render. ``sample()`` called directly, outside a render, prepares the
-scene itself on every call.
+Scene preparation (the warning about non-mesh shapes, the meshes' concatenated
+buffers and the per-vertex or per-face lighting pass of flat and Gouraud
+shading) runs once per ``render`` call, in ``render()``, before Mitsuba's own
+``SamplingIntegrator.render`` calls ``sample()`` for each pass;
+``render_forward`` / ``render_backward`` go through ``render()`` too, so the
+pass is part of the differentiated computation. A scene changed with
+``params.update()`` is prepared again on its next render. ``sample()`` called
+directly, outside a render, prepares the scene itself on every call (with
+sensor 0 as the viewer and seed 0).
 
 Automatic differentiation: Mitsuba's ``Integrator::render_forward`` and
 ``render_backward`` (integrator.cpp) differentiate this ``render()`` with loop
@@ -56,18 +57,48 @@ With ``ambient`` 0, delta lights, diffuse surfaces and no interreflection,
 ``whitted`` equals ``direct``.
 
 Shading modes (``shading``), for local lighting (ambient + direct, shadows
-included) on triangle meshes:
+included) on triangle meshes, where the lecture puts the lighting:
 
 * ``phong`` (default): per pixel with the interpolated vertex normal, which is
   what Mitsuba does with vertex normals;
-* ``gouraud``: evaluated at the hit triangle's three vertices, with their
-  vertex normals, each seen from the ray's origin (the camera), then
-  interpolated with the hit's barycentric coordinates. A mesh without vertex
+* ``gouraud``: once per *vertex*, in a pass before the image is traced: every
+  vertex of every mesh is lit with its vertex normal, seen from the camera
+  (the position of the render's sensor), and a hit interpolates its triangle's
+  three vertex colours with its barycentric coordinates. A mesh without vertex
   normals (``face_normals=true``) gets the average of the adjacent unit face
   normals;
-* ``flat``: evaluated once per triangle, at its centroid with the face normal.
+* ``flat``: once per *face*, in the same pass, at its centroid with the face
+  normal; a hit reads its triangle's colour.
 
-Non-mesh shapes are lit per pixel in every mode (a warning says so, once).
+So flat and Gouraud shading trace no shadow ray and evaluate no BSDF or light
+per sample at a mesh hit: a hit costs a few gathers (one for the shape's first
+triangle in an offset table indexed by the shape's registry id, then the
+triangle's indices, positions and colours), whatever the number of meshes,
+and the pass costs one evaluation per vertex (face); its time is
+``vertex_pass_seconds``, reported apart as compile time is.
+
+* **Every hit sees the camera-view colours**, a secondary one (seen in a mirror,
+  through glass) included: the colours are the surface's, as a rasterizer's
+  environment map would show them, not relit for the mirror's viewpoint.
+* **Area and environment lights**: each vertex (face) takes ``vertex_samples``
+  (default 64) light samples and keeps their mean, so its estimate has 1/8 of
+  the standard deviation of one sample's; a scene of delta lights only takes
+  one (exact).
+* **Every vertex is lit**, seen by a primary ray or not (a vertex behind the
+  mesh costs one evaluation in the pass, no per-sample work).
+* The lighting of a vertex differs from the per-hit lighting of earlier
+  versions only at shadow terminators: its shadow ray leaves along its vertex
+  normal, not along the normal of whichever adjacent triangle was hit, so a
+  vertex is lit (or shadowed) once, the same in all its triangles.
+* **Spectral variants** light per hit (each sample has its own wavelengths, so
+  no colour can be stored): the same camera-view lighting evaluated at the hit
+  triangle's vertices (centroid), at the cost of three (one) per-pixel
+  evaluations.
+* An orthographic sensor's viewer is the origin of its ``to_world``, a local
+  viewer.
+
+Non-mesh shapes are lit per pixel in every mode (a warning says so, once);
+where every shape is a mesh, no per-pixel lighting code is traced at all.
 Emission and the delta recursion always use the hit itself.
 
 .. list-table::
@@ -99,6 +130,11 @@ Emission and the delta recursion always use the hit itself.
      - integer >= 1
      - 5
      - the depth from which Russian roulette may end a delta path
+   * - ``vertex_samples``
+     - integer >= 1
+     - 64
+     - light samples per vertex (face) in the pass of flat and Gouraud shading,
+       where a light is not a delta light (area, environment)
    * - ``hide_emitters``
      - boolean
      - false
@@ -212,6 +248,7 @@ class Whitted(IntegratorPlugin):
         self.vertex_pass_seconds = 0.0
         self.m_warned = False
         self.m_prepared = None  # set by render() for the sample() calls of that render
+        self.m_table_cache = None  # (key, MeshTable, the buffers the key names)
 
     # ----------------------------------------------------------- parameters
 
@@ -270,7 +307,7 @@ class Whitted(IntegratorPlugin):
         if sensor is None:
             sensor = scene.sensors()[0]
         viewer = sensor.world_transform() @ mi.Point3f(0.0)
-        table = shading_table.build(meshes, shapes)
+        table = self._table(scene, meshes, shapes)
         colours = None
         if not mi.is_spectral:
             t0 = time.perf_counter()
@@ -280,6 +317,18 @@ class Whitted(IntegratorPlugin):
                 dr.sync_thread()
             self.vertex_pass_seconds = time.perf_counter() - t0
         return Prepared(scene, True, table, len(meshes) == len(shapes), viewer, colours)
+
+    def _table(self, scene, meshes, shapes):
+        """The meshes' concatenated buffers, built again only when a buffer changed
+        (reading 64 meshes back to build it costs more than the pass)."""
+        key = shading_table.buffers_key(scene, meshes)
+        cached = self.m_table_cache
+        if key is not None and cached is not None and cached[0] == key:
+            return cached[1]
+        table = shading_table.build(meshes, shapes)
+        if key is not None:
+            self.m_table_cache = (key, table, shading_table.buffers(meshes))
+        return table
 
     def element_samples(self, scene) -> int:
         """Samples per vertex (face) of the lighting pass: ``vertex_samples`` when an
@@ -474,11 +523,13 @@ class Whitted(IntegratorPlugin):
 
         delta_ctx = mi.BSDFContext()
         delta_ctx.type_mask = mi.BSDFFlags.Delta
+        # only where the BSDF has a delta lobe: the call then skips the others
+        delta = active & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Delta)
         bs, weight = bsdf.sample(
-            delta_ctx, si, sampler.next_1d(active), sampler.next_2d(active), active
+            delta_ctx, si, sampler.next_1d(active), sampler.next_2d(active), delta
         )
-        weight = dr.select(active, weight, 0.0)
-        go_on = active & mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
+        weight = dr.select(delta, weight, 0.0)
+        go_on = delta & mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
         next_ray = si.spawn_ray(si.to_world(bs.wo))
         return local, next_ray, weight, dr.select(go_on, bs.eta, 1.0), go_on
 

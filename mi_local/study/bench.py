@@ -15,7 +15,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 
-from mi_local._cliutil import Parser, add_debug_flag, run
+from mi_local._cliutil import Parser, UsageError, add_debug_flag, run
 from mi_local.render import render_once, warm_up
 from mi_local.study.scenes import load_setup
 from mi_local.study.spec import Pair
@@ -37,11 +37,14 @@ def measure(pairs: Sequence[Pair], res: int, spp: int, repeats: int,
                 render_once(scene, spp, 0)
                 best[key] = min(best[key], time.perf_counter() - t0)
         ratio = best["ours"] / best["builtin"]
+        # whitted's per-vertex (per-face) lighting pass, inside each render: shown apart
+        pass_s = getattr(ours.integrator(), "vertex_pass_seconds", None)
         rows.append({"pair": pair.name, "ours": pair.empirical.label,
                      "builtin": pair.reference.label, "ours_s": best["ours"],
                      "builtin_s": best["builtin"], "ratio": ratio,
                      "ours_compile_s": compile_s["ours"],
-                     "builtin_compile_s": compile_s["builtin"], "goal": pair.goal,
+                     "builtin_compile_s": compile_s["builtin"], "ours_pass_s": pass_s or None,
+                     "goal": pair.goal,
                      "meets_goal": None if pair.goal is None else ratio <= pair.goal})
         log(f"  {pair.name}: {ratio:.3f}")
     return rows
@@ -131,7 +134,9 @@ def format_table(rows: Sequence[dict], markdown: bool) -> str:
             "met" if r["meets_goal"] else "MISSED")
         body.append([r["pair"], f"{r['ours_s']:.3f}", f"{r['builtin_s']:.3f}",
                      f"{r['ratio']:.3f}", goal,
-                     f"{r['ours_compile_s']:.2f} / {r['builtin_compile_s']:.2f}"])
+                     f"{r['ours_compile_s']:.2f} / {r['builtin_compile_s']:.2f}"
+                     + (f" (lighting pass {r['ours_pass_s'] * 1e3:.1f} ms per render)"
+                        if r.get("ours_pass_s") else "")])
     return _table(head, body, markdown)
 
 
@@ -150,6 +155,9 @@ def bench_main(pairs: Callable[[int], list[Pair]], doc: str | None,
     parser.add_argument("--markdown", action="store_true", help="print a Markdown table")
     parser.add_argument("--only-steps", action="store_true",
                         help="time the optimisation steps only")
+    parser.add_argument("--only", nargs="+", metavar="TEXT", default=None,
+                        help="time only the pairs whose name contains one of these texts "
+                             "(and no optimisation step)")
     add_debug_flag(parser)
     parser.set_defaults(func=lambda args: _bench(pairs, args, steps))
     return run(parser, argv)
@@ -167,9 +175,14 @@ def _bench(pairs: Callable[[int], list[Pair]], args, steps=None) -> int:
     mi_local.register(args.variant)
     t0 = time.perf_counter()
     log = lambda s: print(s, file=sys.stderr)  # noqa: E731
-    rows = [] if args.only_steps else measure(pairs(args.res), args.res, args.spp, args.repeats,
-                                              log=log)
-    step_rows = measure_steps(steps(), args.res, args.spp, args.repeats, log=log) if steps else []
+    selected = pairs(args.res)
+    if args.only:
+        selected = [p for p in selected if any(text in p.name for text in args.only)]
+        if not selected:
+            raise UsageError(f"--only: no pair's name contains {' or '.join(args.only)!r}")
+    rows = [] if args.only_steps else measure(selected, args.res, args.spp, args.repeats, log=log)
+    step_rows = (measure_steps(steps(), args.res, args.spp, args.repeats, log=log)
+                 if steps and not args.only else [])
     v = versions()
     print(f"# {args.res}x{args.res}, {args.spp} spp, best of {args.repeats} interleaved runs, "
           f"{mi.variant()}, mitsuba {v['mitsuba']}, drjit {v['drjit']}, LLVM {v['llvm']}, "
