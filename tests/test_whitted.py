@@ -404,6 +404,7 @@ def test_scene_renders_finite(name):
     ({"shading": "smooth"}, "shading"),
     ({"max_depth": -2}, "max_depth"),
     ({"rr_depth": 0}, "rr_depth"),
+    ({"vertex_samples": 0}, "vertex_samples"),
 ])
 def test_bad_integrator_input(props, name):
     with pytest.raises(Exception, match=f"whitted: parameter '{name}'"):

@@ -520,3 +520,24 @@ def test_gradients_flow_through_the_pass(shading, key, h):
         "obj": mesh("obj", p, f, n, bsdf=mi.load_dict({"type": "phong", **g.GLOSSY})),
     })
     g.check_gradient(s, key, h)
+
+
+# ------------------------------------------------------------------ benchmark
+
+
+def test_benchmark_times_the_shading_modes_and_the_pass_apart():
+    """bench_plugins --only selects pairs; whitted's rows carry the lighting pass's time
+    (in the compile column); the 64-icosphere pair really has 64 meshes against 1."""
+    from mi_local.experiments import bench_plugins
+    from mi_local.study import bench
+    from mi_local.study.scenes import load_setup
+
+    pairs = {p.name: p for p in bench_plugins.pairs(16)}
+    for mode in ("flat", "gouraud", "phong"):
+        assert f"whitted shading={mode} vs direct (meshes only)" in pairs
+    grid = [p for name, p in pairs.items() if "64 icospheres" in name]
+    assert [len(load_setup(p.empirical, 16).shapes()) for p in grid] == [1, 64]
+    gouraud = pairs["whitted shading=gouraud vs direct (meshes only)"]
+    (row,) = bench.measure([gouraud], res=16, spp=1, repeats=1, log=lambda s: None)
+    assert row["ours_pass_s"] > 0 and "lighting pass" in bench.format_table([row], True)
+    assert bench_plugins.bench_main(bench_plugins.pairs, "", ["--only", "nosuch"]) == 2
