@@ -96,6 +96,8 @@ def cmd_render(args) -> int:
         "variant": mi.variant(),
         "render_seconds": f"{result.seconds:.4f}",
         "compile_seconds": f"{result.compile_seconds:.4f}",
+        # whitted's per-vertex (per-face) lighting pass of its last render, apart
+        "lighting_pass_seconds": f"{getattr(scene.integrator(), 'vertex_pass_seconds', 0.0):.4f}",
         "scene": str(args.scene),
         "defines": " ".join(args.define),
         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

@@ -541,3 +541,24 @@ def test_benchmark_times_the_shading_modes_and_the_pass_apart():
     (row,) = bench.measure([gouraud], res=16, spp=1, repeats=1, log=lambda s: None)
     assert row["ours_pass_s"] > 0 and "lighting pass" in bench.format_table([row], True)
     assert bench_plugins.bench_main(bench_plugins.pairs, "", ["--only", "nosuch"]) == 2
+
+
+def test_the_pass_is_reported_in_render_metadata_and_results(tmp_path):
+    """``mi-local render`` writes the pass's seconds into the EXR; the runner into the
+    experiment's section (``lighting_pass_seconds``), for flat and Gouraud setups only."""
+    from mi_local import io
+    from mi_local.cli import main
+    from mi_local.study.cache import RenderCache
+    from mi_local.study.runner import Runner
+    from mi_local.study.spec import BUDGETS, Experiment, Group, Pair, Setup
+
+    out = tmp_path / "g.exr"
+    assert main(["render", str(SCENES / "shading_lowpoly.xml"), "-o", str(out), "--spp", "2",
+                 "-D", "res=16", "-D", "shading=gouraud", "-q"]) == 0
+    assert float(io.read_exr(out)[1]["lighting_pass_seconds"]) > 0
+    ref = Setup("phong", scene="shading_lowpoly.xml")
+    exp = Experiment(name="pass", title="pass", groups=[Group("g", "g", [Pair(
+        "flat", Setup("flat", scene="shading_lowpoly.xml", defines={"shading": "flat"}), ref)])])
+    runner = Runner(BUDGETS["tiny"], RenderCache(tmp_path, enabled=False), progress=False)
+    section = runner.run(exp).section
+    assert set(section["lighting_pass_seconds"]) == {"flat"}

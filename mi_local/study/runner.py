@@ -164,6 +164,7 @@ class Runner:
         self._scenes: OrderedDict[str, object] = OrderedDict()  # structure key -> scene
         self._current: dict[str, dict] = {}  # structure key -> params last applied
         self.compile_seconds: dict[str, float] = {}
+        self.lighting_seconds: dict[str, float | None] = {}  # whitted's per-vertex pass
         self._ladder_keys: dict[tuple[str, int], str] = {}  # (converged key, k) -> ladder key
         self._fitted: dict[tuple[str, str, str], tuple[str, FittedAlpha]] = {}
         self.rendered = 0
@@ -256,11 +257,15 @@ class Runner:
         key = make_key({"compile": job.structure_key})
         self._apply(job, scene)
         seconds = warm_up(scene, seed=WARM_SEED)
+        # whitted's per-vertex lighting pass (inside every render), reported apart as well
+        lighting = getattr(scene.integrator(), "vertex_pass_seconds", None) or None
         cached = self.cache.load(key) if key not in self.compile_seconds else None
         if cached is None or "compile_seconds" not in cached[1]:
-            self.cache.store(key, np.zeros(1, np.float32), {"compile_seconds": seconds,
-                                                            "setup": job.setup.label})
+            self.cache.store(key, np.zeros(1, np.float32), {
+                "compile_seconds": seconds, "lighting_pass_seconds": lighting,
+                "setup": job.setup.label})
         self.compile_seconds[job.structure_key] = seconds
+        self.lighting_seconds[job.structure_key] = lighting
 
     def _apply(self, job: Job, scene) -> None:
         """Set the setup's parameters in place; only what changed, then one update()."""
@@ -453,15 +458,19 @@ class Runner:
             self.tick()
         measured.section["compile_seconds"] = {
             j.setup.label: self._compile_time(j.structure_key) for j in jobs}
+        measured.section["lighting_pass_seconds"] = {
+            j.setup.label: t for j in jobs if (t := self._compile_time(j.structure_key, True))}
         measured.section["renders"] = len(jobs)
         measured.section["wall_seconds"] = time.perf_counter() - t_start
         return measured
 
-    def _compile_time(self, skey: str) -> float | None:
-        if skey in self.compile_seconds:
-            return self.compile_seconds[skey]
+    def _compile_time(self, skey: str, lighting: bool = False) -> float | None:
+        """The structure's compile seconds (or its lighting pass's: ``lighting``)."""
+        known = self.lighting_seconds if lighting else self.compile_seconds
+        if skey in known:
+            return known[skey]
         hit = self.cache.load(make_key({"compile": skey}))
-        return hit[1].get("compile_seconds") if hit else None
+        return hit[1].get("lighting_pass_seconds" if lighting else "compile_seconds") if hit else None
 
     def _reduce_group(self, exp: Experiment, group: Group, images: dict
                       ) -> tuple[dict, list[tuple[np.ndarray, np.ndarray]], list[tuple]]:
