@@ -5,6 +5,14 @@ triangles (scenes/shading_highpoly.xml) under ``whitted`` with
 ``shading = flat | gouraud | phong``, each against the 5120-triangle sphere
 shaded per pixel (scenes/shading_reference.xml). The sweep coordinate is the
 triangle count; the convergence plots give error against time.
+
+The lecture's trade: flat shading lights once per face and Gouraud shading once
+per vertex (``whitted`` does so in a pass before the image, for the camera's
+view, and a hit only reads or interpolates those colours), while Phong shading
+lights every sample. So flat and Gouraud shading cost less time per sample than
+Phong shading, and pay for it with the error of their coarser lighting; the
+pass's own seconds are reported apart (``lighting_pass_seconds`` in
+results.json).
 """
 
 from __future__ import annotations
