@@ -499,16 +499,21 @@ GRADIENT_CASES = [
 
 @pytest.mark.parametrize("key, h", [c[1:] for c in GRADIENT_CASES],
                          ids=[c[0] for c in GRADIENT_CASES])
-@pytest.mark.parametrize("shading", ["gouraud", "flat"])
-def test_gradients_flow_through_the_pass(shading, key, h):
+@pytest.mark.parametrize("shading, mixed", [("gouraud", False), ("flat", False),
+                                            ("gouraud", True)],
+                         ids=["gouraud", "flat", "gouraud+sphere"])
+def test_gradients_flow_through_the_pass(shading, mixed, key, h):
     """Forward (render_forward) and reverse (mi.render + dr.backward) AD through the
     per-vertex (per-face) pass against finite differences, as tests/test_gradients.py
-    checks the per-pixel modes (its scene, a level-2 icosphere in place of the sphere)."""
+    checks the per-pixel modes (its scene, a level-2 icosphere in place of the sphere;
+    ``mixed``: with a non-mesh sphere beside it, lit per pixel in a symbolic branch)."""
     import test_gradients as g
 
     mi_local.register("llvm_ad_rgb")
     p, n, f = icosphere(2)
-    s = mi.load_dict({
+    extra = {"other": {"type": "sphere", "center": [1.2, 0.8, -0.5], "radius": 0.5,
+                       "bsdf": {"type": "phong", **g.GLOSSY}}} if mixed else {}
+    s = mi.load_dict({**extra,
         "type": "scene",
         "integrator": {"type": "whitted", "shading": shading, "ambient": rgb(0.1)},
         "sensor": {"type": "perspective", "fov": 40,
@@ -562,3 +567,29 @@ def test_the_pass_is_reported_in_render_metadata_and_results(tmp_path):
     runner = Runner(BUDGETS["tiny"], RenderCache(tmp_path, enabled=False), progress=False)
     section = runner.run(exp).section
     assert set(section["lighting_pass_seconds"]) == {"flat"}
+
+
+def test_non_mesh_shapes_beside_meshes_are_lit_per_pixel():
+    """An icosphere (left) beside Mitsuba's analytic sphere (right): under flat and
+    Gouraud shading the sphere's half of the image is Phong shading's (a point light:
+    no random number matters), through the symbolic per-pixel branch."""
+    p, n, f = icosphere(1)
+
+    def image(shading):
+        s = scene({"type": "whitted", "shading": shading, "ambient": rgb(0.05)},
+                  {"mesh": mesh("mesh", p * 0.8 + np.array([-1.2, 0, 0]), f, n,
+                                bsdf=mi.load_dict({"type": "diffuse"})),
+                   "ball": {"type": "sphere", "center": [1.2, 0, 0], "radius": 0.8,
+                            "bsdf": {"type": "phong", "exponent": 20}}},
+                  POINT, res=32, spp=4, origin=(0, 0, 6))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", MiLocalWarning)
+            return render(s)
+
+    phong = image("phong")
+    right = np.s_[:, 17:]
+    assert phong[right][..., 3].mean() > 0.15 and phong[right][..., :3].max() > 0.1
+    for shading in ("gouraud", "flat"):
+        img = image(shading)
+        np.testing.assert_allclose(img[right], phong[right], rtol=1e-5, atol=1e-6)
+        assert np.abs(img[:, :15] - phong[:, :15]).max() > 1e-3  # the mesh's half differs

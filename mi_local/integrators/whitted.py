@@ -478,8 +478,15 @@ class Whitted(IntegratorPlugin):
                                         is_mesh)
         if prepared.all_meshes:  # a construction-time fact: no per-pixel lighting traced
             return dr.select(is_mesh, lit, 0.0)
-        return dr.select(is_mesh, lit,
-                         self._light_at(scene, sampler, bsdf, si, active & logical_not(is_mesh)))
+        # the other shapes, lit per pixel: a symbolic branch, so that a wavefront packet
+        # whose hits are all on meshes skips it (a masked call alone would still run)
+        others = active & logical_not(is_mesh)
+        per_pixel = dr.if_stmt(
+            args=(sampler, si, others), cond=others,
+            true_fn=lambda sampler, si, m: self._light_at(scene, sampler, bsdf, si, m),
+            false_fn=lambda sampler, si, m: mi.Spectrum(0.0),
+            label="whitted_per_pixel")
+        return dr.select(is_mesh, lit, per_pixel)
 
     def _local_scalar(self, scene, sampler, si, bsdf, active, prepared: Prepared):
         """Scalar variants: one lane, found by a Python search (nothing is traced)."""
