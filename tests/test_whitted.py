@@ -350,7 +350,9 @@ def whitted_scenes() -> list[tuple[str, dict]]:
     return found
 
 
-WHITTED_SCENES = whitted_scenes()
+#: and flat and Gouraud shading (their per-vertex pass runs in scalar variants too)
+WHITTED_SCENES = whitted_scenes() + [("shading_lowpoly", {"shading": m}) for m in ("gouraud", "flat")]
+WHITTED_IDS = ["-".join([n, *extra.values()]) for n, extra in WHITTED_SCENES]
 
 
 def load_small(name: str, extra: dict, res: int = 12, spp: int = 4):
@@ -366,7 +368,7 @@ def test_there_are_whitted_scenes():
     assert {"whitted", "shading_lowpoly", "shading_highpoly", "shading_reference"} <= names
 
 
-@pytest.mark.parametrize("name, extra", WHITTED_SCENES, ids=[n for n, _ in WHITTED_SCENES])
+@pytest.mark.parametrize("name, extra", WHITTED_SCENES, ids=WHITTED_IDS)
 def test_scalar_and_llvm_agree(name, extra):
     """scalar_rgb renders each whitted scene finite, with the mean of llvm_ad_rgb's within
     noise (the spread of 8 llvm renders with other seeds); llvm_ad_spectral renders it finite."""
