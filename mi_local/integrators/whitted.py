@@ -249,6 +249,7 @@ class Whitted(IntegratorPlugin):
         self.m_warned = False
         self.m_prepared = None  # set by render() for the sample() calls of that render
         self.m_table_cache = None  # (key, MeshTable, the buffers the key names)
+        self.m_pass_sampler = None  # the lighting pass's own sampler
 
     # ----------------------------------------------------------- parameters
 
@@ -343,7 +344,9 @@ class Whitted(IntegratorPlugin):
         per_face = self.m_shading == "flat"
         count = table.face_count if per_face else table.vertex_count
         samples = self.element_samples(scene)
-        sampler = mi.load_dict({"type": "independent"})
+        if self.m_pass_sampler is None:  # loading a plugin costs milliseconds: once
+            self.m_pass_sampler = mi.load_dict({"type": "independent"})
+        sampler = self.m_pass_sampler
         if _is_scalar():
             return self._light_elements_scalar(scene, table, viewer, seed, sampler, samples)
         el = shading_table.elements(table, per_face, samples)
