@@ -12,7 +12,8 @@ times one optimisation step (prb primal + adjoint of the image mean) against a
 primal render at equal spp, ours beside the built-in's (``steps``); goal: our
 ratio <= the built-in's x 1.10. The glass,
 light and integrator pairs come from ``_bench_dielectric_cases.py`` and
-``_bench_lights_cases.py``.
+``_bench_lights_cases.py``; ``shading_pairs`` times whitted's shading modes
+against each other on the shading scenes (goal: flat and Gouraud <= Phong).
 """
 
 from __future__ import annotations
@@ -58,9 +59,19 @@ def case_pairs(res: int) -> list[Pair]:
             for case in module.bench_cases(res=res)]
 
 
+def shading_pairs() -> list[Pair]:
+    """whitted's flat and Gouraud shading against its Phong shading on the shading
+    scenes (the lecture's order of cost: flat <= Gouraud <= Phong shading)."""
+    return [Pair(f"whitted shading={mode} vs shading=phong ({scene})",
+                 Setup(f"whitted/{mode}", scene=scene, defines={"shading": mode}),
+                 Setup("whitted/phong", scene=scene, defines={"shading": "phong"}), goal=1.0)
+            for scene in ("shading_lowpoly.xml", "shading_highpoly.xml")
+            for mode in ("flat", "gouraud")]
+
+
 def pairs(res: int) -> list[Pair]:
     """Every pair the benchmark times."""
-    return reflection_pairs() + case_pairs(res)
+    return reflection_pairs() + case_pairs(res) + shading_pairs()
 
 
 def prb_preview(label: str, material: dict) -> Setup:
