@@ -1,7 +1,6 @@
-"""whitted: against direct, the ambient term, the three shading modes (analytic on
-a quad, error ordering on icospheres), delta recursion, preparation once per
-render, no light sampling at delta-only vertices, path's Russian roulette, the
-variants, scenes and bad input."""
+"""whitted: against direct, the ambient term, delta recursion, no light sampling at
+delta-only vertices, path's Russian roulette, the variants, scenes and bad input
+(the shading modes: tests/test_whitted_shading.py)."""
 
 from __future__ import annotations
 
@@ -16,8 +15,7 @@ import pytest
 
 import mi_local
 import mi_local.integrators.whitted as whitted_module
-from mi_local.integrators.whitted import face_averaged_normals, russian_roulette
-from mi_local.meshgen import icosphere, mesh
+from mi_local.integrators.whitted import russian_roulette
 from mi_local.params import MiLocalWarning
 
 T = mi.ScalarTransform4f
@@ -247,282 +245,6 @@ def test_emission_on_hit():
     assert not np.any(np.isclose(hidden[..., 0], 3.0))
 
 
-# --------------------------------------------------------- shading on a quad
-
-
-QUAD_P = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], dtype=np.float64)
-QUAD_F = np.array([[0, 1, 2], [0, 2, 3]])
-QUAD_N = np.array([[-0.4, -0.3, 1], [0.4, -0.3, 1], [0.4, 0.3, 1], [-0.4, 0.3, 1]])
-QUAD_N /= np.linalg.norm(QUAD_N, axis=1, keepdims=True)
-LIGHT_P, INTENSITY, KD, LA = np.array([0.3, -0.2, 0.8]), 2.0, 0.6, 0.1
-EYE = np.array([0.1, 0.2, 3.0])
-
-
-def lambert_lit(p, n):
-    """k_a L_a + k_d / pi * I * max(0, n.l) / d^2 for (N, 3) points and unit normals."""
-    to_light = LIGHT_P - p
-    d2 = (to_light**2).sum(-1)
-    cos = np.maximum((n * to_light).sum(-1) / np.sqrt(d2), 0)
-    return KD * LA + KD / np.pi * INTENSITY * cos / d2
-
-
-def quad_samples(shading: str, normals=QUAD_N, n: int = 400):
-    """whitted's sample() on rays from EYE through random points of the quad."""
-    quad = mesh("quad", QUAD_P, QUAD_F, normals,
-                bsdf=mi.load_dict({"type": "diffuse", "reflectance": KD}))
-    s = mi.load_dict({
-        "type": "scene", "quad": quad,
-        "integrator": {"type": "whitted", "shading": shading, "ambient": rgb(LA)},
-        "light": {"type": "d3dpoint", "position": LIGHT_P.tolist(), "intensity": INTENSITY},
-    })
-    rng = np.random.default_rng(3)
-    xy = rng.uniform(-0.97, 0.97, (n, 2))
-    target = np.column_stack([xy, np.zeros(n)])
-    d = target - EYE
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    ray = mi.RayDifferential3f(mi.Point3f(np.tile(EYE, (n, 1)).T.astype(np.float32)),
-                               mi.Vector3f(d.T.astype(np.float32)))
-    sampler = mi.load_dict({"type": "independent"})
-    sampler.seed(0, n)
-    value, valid, _ = s.integrator().sample(s, sampler, ray, None, mi.Bool(True))
-    dr.eval(value)
-    assert np.all(np.array(valid))
-    return target, np.array(value)[0]
-
-
-def barycentric(p):
-    """(face index, barycentrics (N, 3)) of points on the quad."""
-    face = np.where(p[:, 0] >= p[:, 1], 0, 1)
-    b = np.zeros((len(p), 3))
-    for i, (a, bb, c) in enumerate(QUAD_F[face]):
-        m = np.column_stack([QUAD_P[bb, :2] - QUAD_P[a, :2], QUAD_P[c, :2] - QUAD_P[a, :2]])
-        b1, b2 = np.linalg.solve(m, p[i, :2] - QUAD_P[a, :2])
-        b[i] = [1 - b1 - b2, b1, b2]
-    return face, b
-
-
-def test_quad_gouraud_is_linear_interpolation_of_vertex_values():
-    p, value = quad_samples("gouraud")
-    face, b = barycentric(p)
-    vertex_values = lambert_lit(QUAD_P, QUAD_N)
-    expected = (b * vertex_values[QUAD_F[face]]).sum(1)
-    np.testing.assert_allclose(value, expected, rtol=2e-5)
-
-
-def test_quad_phong_is_per_pixel_with_interpolated_normal():
-    p, value = quad_samples("phong")
-    face, b = barycentric(p)
-    n = (b[:, :, None] * QUAD_N[QUAD_F[face]]).sum(1)
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    np.testing.assert_allclose(value, lambert_lit(p, n), rtol=2e-5)
-
-
-def test_quad_flat_is_constant_per_triangle():
-    p, value = quad_samples("flat")
-    face, _ = barycentric(p)
-    centroids = QUAD_P[QUAD_F].mean(1)
-    expected = lambert_lit(centroids, np.array([[0, 0, 1.0]] * 2))[face]
-    np.testing.assert_allclose(value, expected, rtol=2e-5)
-
-
-def test_the_three_modes_differ_on_the_quad():
-    values = [quad_samples(m)[1] for m in ("phong", "gouraud", "flat")]
-    assert np.abs(values[0] - values[1]).max() > 1e-3
-    assert np.abs(values[1] - values[2]).max() > 1e-3
-
-
-def test_gouraud_without_vertex_normals_averages_the_faces():
-    """A mesh without vertex normals: gouraud uses the averaged face normals."""
-    p, f = icosphere(1)[0], icosphere(1)[2]
-    n = face_averaged_normals(p, f)
-
-    def run(normals):
-        s = mi.load_dict({
-            "type": "scene", "sensor": sensor(res=24, spp=2, origin=(0, 0, 4)),
-            "ball": mesh("ball", p, f, normals, bsdf=mi.load_dict({"type": "diffuse"})),
-            "integrator": {"type": "whitted", "shading": "gouraud", "ambient": rgb(0.05)},
-            **POINT,
-        })
-        return render(s)
-
-    implicit, explicit = run(None), run(n)
-    assert implicit[..., :3].mean() > 0
-    np.testing.assert_allclose(implicit, explicit, rtol=1e-5, atol=1e-6)
-    # the planar quad: every averaged normal is the face normal
-    q, gouraud = quad_samples("gouraud", normals=None)
-    face, b = barycentric(q)
-    vertex_values = lambert_lit(QUAD_P, np.array([[0, 0, 1.0]] * 4))
-    np.testing.assert_allclose(gouraud, (b * vertex_values[QUAD_F[face]]).sum(1), rtol=2e-5)
-
-
-# ------------------------------------------------ shading on icospheres
-
-
-def sphere_image(level: int, shading: str) -> np.ndarray:
-    p, n, f = icosphere(level)
-    s = mi.load_dict({
-        "type": "scene",
-        "integrator": {"type": "whitted", "shading": shading, "ambient": rgb(0.05)},
-        "sensor": sensor(res=64, spp=4, origin=(0, 0, 5), fov=30),
-        "ball": mesh("ball", p, f, n, bsdf=mi.load_dict({"type": "diffuse"})),
-        "light": {"type": "d3dpoint", "position": [3, 3, 4], "intensity": rgb(30)},
-    })
-    return render(s)
-
-
-@pytest.fixture(scope="module")
-def sphere_errors():
-    mi_local.register("llvm_ad_rgb")
-    ref = sphere_image(6, "phong")
-    errors = {}
-    for level in (1, 2, 3):
-        for shading in ("flat", "gouraud", "phong"):
-            img = sphere_image(level, shading)
-            covered = (img[..., 3] == 1) & (ref[..., 3] == 1)
-            errors[level, shading] = float(
-                np.sqrt(np.mean((img[covered][:, :3] - ref[covered][:, :3]) ** 2)))
-    return errors
-
-
-@pytest.mark.parametrize("level", [1, 2])
-def test_error_ordering_flat_gouraud_phong(sphere_errors, level):
-    e = sphere_errors
-    assert e[level, "flat"] > 1.3 * e[level, "gouraud"] > 1.3 * e[level, "phong"], e
-
-
-@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
-def test_error_drops_with_tessellation(sphere_errors, shading):
-    e = [sphere_errors[level, shading] for level in (1, 2, 3)]
-    assert e[0] > 1.5 * e[1] > 1.5 * e[2] or shading == "phong" and e[0] > e[1] > 0.5 * e[2], e
-
-
-def test_non_mesh_shapes_warn_once():
-    s = scene({"type": "whitted", "shading": "gouraud"}, floor_and_ball(), POINT)
-    with pytest.warns(MiLocalWarning, match="lit per pixel"):
-        render(s)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", MiLocalWarning)
-        img = render(s)
-    # the sphere is lit per pixel: the same pixels as phong there
-    phong = render(scene({"type": "whitted"}, floor_and_ball(), POINT))
-    assert np.all(np.isfinite(img)) and np.abs(img - phong).max() > 0  # the floor differs
-
-
-def test_phong_mode_does_not_warn():
-    s = scene({"type": "whitted"}, floor_and_ball(), POINT)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", MiLocalWarning)
-        render(s)
-
-
-# ------------------------------------------------- preparation per render
-
-
-def count_calls(monkeypatch, obj, name: str) -> list:
-    """Wrap ``obj.name`` (on the instance) so that each call is recorded."""
-    calls, original = [], getattr(obj, name)
-
-    def wrapper(*args, **kwargs):
-        calls.append(1)
-        return original(*args, **kwargs)
-
-    monkeypatch.setattr(obj, name, wrapper, raising=False)
-    return calls
-
-
-def gouraud_scene(positions=None, samples_per_pass=None, sensors=1):
-    """A mesh without vertex normals under gouraud (the case that needs preparation):
-    the icosphere with ``positions`` (in memory), or its PLY file with face normals."""
-    integrator = {"type": "whitted", "shading": "gouraud", "ambient": rgb(0.05)}
-    if samples_per_pass:
-        integrator["samples_per_pass"] = samples_per_pass
-    if positions is None:
-        ball = {"type": "ply", "filename": str(SCENES / "meshes" / "icosphere_1.ply"),
-                "face_normals": True, "bsdf": {"type": "diffuse"}}
-    else:
-        ball = mesh("ball", positions, icosphere(1)[2], None,
-                    bsdf=mi.load_dict({"type": "diffuse"}))
-    desc = {"type": "scene", "integrator": integrator, "ball": ball, **POINT}
-    for k in range(sensors):
-        desc[f"sensor{k}"] = sensor(res=16, spp=8, origin=(k, 0.5, 4))
-    return mi.load_dict(desc)
-
-
-@pytest.mark.parametrize("variant", ["llvm_ad_rgb", "scalar_rgb"])
-def test_prepare_runs_once_per_render(monkeypatch, variant):
-    """sample() runs once per pass (per sample in scalar variants); _prepare once per render."""
-    mi_local.register(variant)
-    s = gouraud_scene(samples_per_pass=2, sensors=2)
-    integrator = s.integrator()
-    prepared = count_calls(monkeypatch, integrator, "_prepare")
-    samples = count_calls(monkeypatch, integrator, "sample")
-    first = np.array(mi.render(s))
-    assert len(prepared) == 1 and len(samples) >= 4, (len(prepared), len(samples))
-    other = np.array(mi.render(s, spp=4, sensor=1, seed=3))
-    assert len(prepared) == 2
-    assert np.all(np.isfinite(first)) and np.all(np.isfinite(other)) and first[..., :3].mean() > 0
-    assert np.abs(first - other).max() > 0.01  # another sensor, another view
-    integrator.render(s, s.sensors()[0], 0, 2)  # the integrator's own entry, sensor object
-    assert len(prepared) == 3
-
-
-def test_prepare_once_for_forward_mode_gradients(monkeypatch):
-    """render_forward (C++) goes through render(): the gradient of the ambient-only image
-    w.r.t. L_a is k_a, and each render prepares once."""
-    s = gouraud_scene()
-    params = mi.traverse(s)
-    for key in [k for k in params.keys() if k.startswith("integrator.ambient")]:
-        dr.enable_grad(params[key])
-    params.update()
-    prepared = count_calls(monkeypatch, s.integrator(), "_prepare")
-    img = mi.render(s, params)
-    key = [k for k in params.keys() if k.startswith("integrator.ambient")][0]
-    dr.forward(params[key])
-    grad = np.array(dr.grad(img))
-    assert len(prepared) == 2  # primal + forward
-    covered = np.array(img)[..., 3] == 1
-    # the gradient pass has its own seed: compare away from the silhouette
-    inside = covered.copy()
-    for axis in (0, 1):
-        for shift in (1, -1):
-            inside &= np.roll(covered, shift, axis)
-    assert inside.sum() > 20
-    np.testing.assert_allclose(grad[inside][:, :3], 0.5, rtol=1e-5)  # diffuse's k_d
-
-
-def test_prepare_once_for_reverse_mode_gradients(monkeypatch):
-    """render_backward (C++) goes through render() as well: d(sum of red)/d(L_a red) is
-    k_d times the covered pixel area, once per render."""
-    s = gouraud_scene()
-    params = mi.traverse(s)
-    key = "integrator.ambient.value"
-    dr.enable_grad(params[key])
-    params.update()
-    prepared = count_calls(monkeypatch, s.integrator(), "_prepare")
-    img = mi.render(s, params)
-    dr.backward(dr.sum(img[..., 0], axis=None))
-    assert len(prepared) == 2  # primal + backward
-    grad = np.array(dr.grad(params[key])).ravel()
-    covered = np.array(img)[..., 3].sum()  # the primal's coverage, another seed: within 10 %
-    assert grad[1] == 0 and grad[2] == 0
-    assert abs(grad[0] - 0.5 * covered) < 0.1 * 0.5 * covered, (grad, covered)
-
-
-def test_changed_mesh_is_prepared_again():
-    """params.update() on the mesh: the next render uses the new face-averaged normals."""
-    p = icosphere(1)[0]
-    stretched = p * np.array([1.0, 1.6, 0.7])
-    s = gouraud_scene(p)
-    before = render(s)
-    params = mi.traverse(s)
-    params["ball.vertex_positions"] = mi.Float(stretched.astype(np.float32).ravel())
-    params.update()
-    after = render(s)
-    fresh = render(gouraud_scene(stretched))
-    assert np.abs(after - before).max() > 0.01
-    np.testing.assert_allclose(after, fresh, rtol=1e-5, atol=1e-6)
-
-
 # ----------------------------------------------- no lights at delta vertices
 
 
@@ -628,7 +350,9 @@ def whitted_scenes() -> list[tuple[str, dict]]:
     return found
 
 
-WHITTED_SCENES = whitted_scenes()
+#: and flat and Gouraud shading (their per-vertex pass runs in scalar variants too)
+WHITTED_SCENES = whitted_scenes() + [("shading_lowpoly", {"shading": m}) for m in ("gouraud", "flat")]
+WHITTED_IDS = ["-".join([n, *extra.values()]) for n, extra in WHITTED_SCENES]
 
 
 def load_small(name: str, extra: dict, res: int = 12, spp: int = 4):
@@ -644,7 +368,7 @@ def test_there_are_whitted_scenes():
     assert {"whitted", "shading_lowpoly", "shading_highpoly", "shading_reference"} <= names
 
 
-@pytest.mark.parametrize("name, extra", WHITTED_SCENES, ids=[n for n, _ in WHITTED_SCENES])
+@pytest.mark.parametrize("name, extra", WHITTED_SCENES, ids=WHITTED_IDS)
 def test_scalar_and_llvm_agree(name, extra):
     """scalar_rgb renders each whitted scene finite, with the mean of llvm_ad_rgb's within
     noise (the spread of 8 llvm renders with other seeds); llvm_ad_spectral renders it finite."""
@@ -678,36 +402,12 @@ def test_scene_renders_finite(name):
     assert np.all(np.isfinite(img)) and img[..., :3].mean() > 0
 
 
-@pytest.mark.parametrize("shading", ["gouraud", "flat"])
-def test_shading_scenes_in_every_mode(shading):
-    for name in ("shading_lowpoly", "shading_highpoly"):
-        img = render(mi.load_file(str(SCENES / f"{name}.xml"), res=32, spp=2, shading=shading))
-        assert np.all(np.isfinite(img)) and img[..., :3].mean() > 0
-
-
 @pytest.mark.parametrize("props, name", [
     ({"shading": "smooth"}, "shading"),
     ({"max_depth": -2}, "max_depth"),
     ({"rr_depth": 0}, "rr_depth"),
+    ({"vertex_samples": 0}, "vertex_samples"),
 ])
 def test_bad_integrator_input(props, name):
     with pytest.raises(Exception, match=f"whitted: parameter '{name}'"):
         mi.load_dict({"type": "whitted", **props})
-
-
-@pytest.mark.parametrize("shading", ["gouraud", "flat"])
-def test_shading_modes_with_other_scenes_alive(shading):
-    """Other scenes' shapes (a rectangle, meshes with and without normals) change nothing:
-    the modes gather from this scene's mesh buffers, never through a call on mi.MeshPtr
-    (which was traced for every registered shape and failed with "attempted to gather
-    from an empty array")."""
-    scene = mi.load_file(str(SCENES / "shading_lowpoly.xml"), shading=shading, res="16")
-    alone = np.array(mi.render(scene, spp=2, seed=3))
-    others = [mi.load_dict({"type": "scene", "shape": {"type": "rectangle"}}),
-              mi.load_dict({"type": "scene", "a": {"type": "cube"},
-                            "b": {"type": "cube", "face_normals": True,
-                                  "flip_normals": True}})]
-    beside = np.array(mi.render(scene, spp=2, seed=3))
-    assert all(o is not None for o in others)
-    assert np.isfinite(alone).all() and alone.max() > 0
-    assert np.array_equal(alone, beside)
