@@ -47,6 +47,21 @@ def render_once(scene: mi.Scene, spp: int, seed: int, sensor: int = 0) -> np.nda
     return np.array(img, dtype=np.float32)
 
 
+def timed_pass(scene: mi.Scene, spp: int, seed: int, min_seconds: float,
+               max_repeats: int = 64) -> tuple[np.ndarray, float, int, float]:
+    """(image, seconds per render, repeats, seconds timed): ``render_once`` repeated until
+    the timed work reaches ``min_seconds`` (at most ``max_repeats`` times)."""
+    t0 = time.perf_counter()
+    img = render_once(scene, spp, seed)
+    total, n = time.perf_counter() - t0, 1
+    while total < min_seconds and n < max_repeats:
+        t0 = time.perf_counter()
+        render_once(scene, spp, seed)
+        total += time.perf_counter() - t0
+        n += 1
+    return img, total / n, n, total
+
+
 def compile_overhead(first: float, warm: float, first_spp: float = 1, warm_spp: float = 1) -> float:
     """The one-off tracing + compilation cost: the first render's time minus a warm
     render's, scaled to the first render's spp."""

@@ -47,7 +47,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from mi_local import metrics
-from mi_local.render import pass_seed, render, render_once, timed_render, warm_up
+from mi_local.render import pass_seed, render, render_once, timed_pass, timed_render, warm_up
 from mi_local.study import brdf, convergence, scenes
 from mi_local.study import mapping as mapping_mod
 from mi_local.study.cache import RenderCache, make_key
@@ -72,7 +72,6 @@ class Job:
 
 CONVERGED_SEEDS = (0, 1)  # each converged image: two independent halves of ref_spp / 2
 CONVERGED_SEED = CONVERGED_SEEDS[0]
-MAX_REPEATS = 64  # a pass is repeated at most this often to fill the timing target
 SCENES_KEPT = 12  # loaded scenes kept at once (least recently used go first)
 WARM_SEED = 12345
 FIT_SEEDS = (777, 778)  # the image-space search's two renders (common random numbers)
@@ -83,21 +82,6 @@ IMAGE_FIT_ITERS = 6
 def ladder_seed(k: int, index: int) -> int:
     """The seed of pass ``index`` of ladder ``k`` (distinct from the converged renders')."""
     return pass_seed(1 + k, index)
-
-
-def timed_pass(scene, spp: int, seed: int, min_seconds: float) -> tuple[np.ndarray, float, int,
-                                                                        float]:
-    """(image, seconds per render, repeats, seconds timed): ``render_once`` repeated until
-    the timed work reaches ``min_seconds`` (at most ``MAX_REPEATS`` times)."""
-    t0 = time.perf_counter()
-    img = render_once(scene, spp, seed)
-    total, n = time.perf_counter() - t0, 1
-    while total < min_seconds and n < MAX_REPEATS:
-        t0 = time.perf_counter()
-        render_once(scene, spp, seed)
-        total += time.perf_counter() - t0
-        n += 1
-    return img, total / n, n, total
 
 
 def _variant() -> str:
