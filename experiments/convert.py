@@ -1,11 +1,12 @@
-"""Which conversion of my old materials looks most like them, and by how much does it miss?
+"""Converting legacy OBJ/MTL materials: faithful against physical, per mapping rule.
 
 A legacy OBJ/MTL scene (scenes/convert/legacy.obj and .mtl: a Blinn-Phong
 plastic, a glass and a mirror sphere on a glossy floor) converted by ``mi-local
 convert``: faithfully (``--to empirical``: ``blinnphong`` with the MTL's
 unnormalized lobe, ``dielectric``, ``conductor``) against each physical
 conversion (``--to physical``, Mitsuba's built-ins only), one pair per
-exponent-to-roughness rule: the report's BRDF-space fit, Walter's
+exponent-to-roughness rule: the report's BRDF-space fit (weighted by the
+directions the material preview sees), Walter's
 alpha = sqrt(2 / (Ns + 2)) and Blender's importer curve (roughness =
 1 - sqrt(Ns / 1000), alpha = roughness^2, GGX). The converter's camera, point
 light and environment (the OBJ has none); glass and mirror convert to the same
@@ -46,8 +47,9 @@ def spec(budget: Budget) -> Experiment:
              for rule, label in RULES]
     return Experiment(
         name="convert",
-        title="Which conversion of my old materials looks most like them, and by how much "
-              "does it miss?",
+        title="Converting legacy OBJ/MTL materials",
+        question=("Which conversion of my old materials looks most like them, and by how much "
+                  "does it miss?"),
         groups=[Group("convert", "legacy.obj: faithful (empirical) against physical, per "
                       "exponent-to-alpha rule", pairs)],
     )
