@@ -533,7 +533,7 @@ def test_gradients_flow_through_the_pass(shading, mixed, key, h):
 def test_benchmark_times_the_shading_modes_and_the_pass_apart():
     """bench_plugins --only selects pairs; whitted's rows carry the lighting pass's time
     (in the compile column); the 64-icosphere pair really has 64 meshes against 1."""
-    from mi_local.experiments import bench_plugins
+    from mi_local.benchmarks import bench_plugins
     from mi_local.study import bench
     from mi_local.study.scenes import load_setup
 

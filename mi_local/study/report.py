@@ -11,7 +11,6 @@ section is also kept as ``sections/NAME.json`` beside the report.
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import shutil
@@ -112,7 +111,3 @@ def copy_assets(out_dir: Path) -> None:
                 io.atomic_path(Path(out_dir) / name, suffix=Path(name).suffix) as tmp:
             shutil.copyfile(src, tmp)
     io.write_text(Path(out_dir) / page.COLORMAPS, viewer.colormaps_js())
-
-
-def load_sections(out_dir: Path, names: list[str]) -> list[dict]:
-    return [json.loads((Path(out_dir) / "sections" / f"{n}.json").read_text()) for n in names]
