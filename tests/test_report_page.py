@@ -93,7 +93,7 @@ def _pixels(driver, el) -> str:
 def _viewer(driver, key):
     from selenium.webdriver.common.by import By
 
-    el = driver.find_element(By.CSS_SELECTOR, f"[data-viewer='{key}']")
+    el = driver.find_element(By.CSS_SELECTOR, f"[data-key='{key}']")
     driver.execute_script("arguments[0].closest('details').open = true;"
                           "arguments[0].scrollIntoView({block: 'center'});", el)
     time.sleep(0.2)
@@ -118,13 +118,16 @@ def test_every_viewer_starts_without_errors_or_requests(browser, page):
     _open(browser, out)
     viewers = browser.execute_script(
         "return [...document.querySelectorAll('[data-viewer]')].map(v => ["
-        "v.dataset.viewer, v.dataset.ready || '', v.dataset.error || '', v.tabIndex,"
+        "v.dataset.key, v.dataset.ready || '', v.dataset.error || '', v.tabIndex,"
+        "v.dataset.viewer,"
         "v.querySelectorAll('canvas').length, "
         "!!v.querySelector('input[type=range][data-exposure]')])")
     expected = [im["key"] for e in results["experiments"] for g in e["groups"]
                 for im in g["images"]]
     assert [v[0] for v in viewers] == expected and len(expected) >= 2
-    for key, ready, error, tabindex, canvases, exposure in viewers:
+    names = [p["name"] for e in results["experiments"] for g in e["groups"] for p in g["pairs"]]
+    assert [v[4] for v in viewers] == names  # data-viewer: the pair's name (the contract)
+    for key, ready, error, tabindex, _, canvases, exposure in viewers:
         assert ready == "1" and not error, (key, error)
         assert tabindex >= 0 and canvases >= 3 and exposure, key
     severe = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]

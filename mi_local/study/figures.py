@@ -183,7 +183,7 @@ def pair_images(fig_dir: Path, exp_name: str, group, shown: list) -> list[dict]:
         m = r["numbers"]["metrics"]
         entry = {"head": head, "empirical": pair.empirical.label,
                  "reference": pair.reference.label, "relmse": m["relmse"],
-                 "flip": m.get("flip"), "key": key, "data": data,
+                 "flip": m.get("flip"), "pair": pair.name, "key": key, "data": data,
                  "shape": list(np.shape(r["emp"])),
                  **{role: _rel(Path(f"{stem}_{role[:3]}.png"), out_dir)
                     for role in ("emp", "ref", "err")}}

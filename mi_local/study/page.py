@@ -108,6 +108,7 @@ class Page:
     def viewer(im: dict) -> str:
         """One pair's comparison viewer (the contract in the README, "The report page")."""
         key = html.escape(im["key"])
+        name = html.escape(im.get("pair", im["key"]), quote=True)
         emp, ref = html.escape(im["empirical"]), html.escape(im["reference"])
         et = im.get("equal_time")
         stats = f"relMSE {im['relmse']:.3g}" + (
@@ -128,7 +129,8 @@ class Page:
             f"<a href='{html.escape(im[r])}'>{n} PNG</a>" for r, n in
             (("emp", "empirical"), ("ref", "physical"), ("err", "relMSE map")) if im.get(r))
         return (
-            f"<div class='viewer' data-viewer='{key}' tabindex='0' style='--aspect:{w}/{h}' "
+            f"<div class='viewer' data-viewer='{name}' data-key='{key}' tabindex='0' "
+            f"style='--aspect:{w}/{h}' "
             f"aria-label='comparison of {emp} and {ref}'>"
             f"<div class='vhead'><span class='vname'>{html.escape(im['head'])}</span>"
             f"<span class='vstats'>{stats}</span></div>"

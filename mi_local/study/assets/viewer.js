@@ -2,7 +2,8 @@
 // "The report page"). No library, no request: the float images come from the
 // data/KEY.js scripts (window.MI_VIEWER_DATA), written by mi_local/study/viewer.py.
 //
-// Contract for scripted checks: each viewer is an element [data-viewer=KEY],
+// Contract for scripted checks: each viewer is an element [data-viewer=PAIR NAME]
+// (data-key=EXPERIMENT.GROUP.PAIR names its data),
 // focusable, drawing into the <canvas> elements inside it; key "f" flips A/B while
 // it has focus; input[type=range][data-exposure] inside it is the exposure in stops.
 // Each canvas carries data-zoom, data-cx, data-cy (the shared view); the viewer gets
@@ -96,7 +97,7 @@
   class Viewer {
     constructor(root) {
       this.root = root;
-      this.key = root.dataset.viewer;
+      this.key = root.dataset.key || root.dataset.viewer;
       const entry = DATA[this.key];
       if (!entry) throw new Error("mi_local viewer: no data for " + this.key);
       this.entry = entry;
