@@ -40,8 +40,12 @@ MODELS = ("phong", "blinnphong")
 NORMALIZATIONS = ("energy", "classic")
 DISTRIBUTIONS = ("beckmann", "ggx")
 #: the distributions each budget sweeps: quick keeps its 3-minute budget with Beckmann only
-#: (the GGX groups double this experiment, the report's most expensive one)
+#: (the GGX groups double this experiment, the report's most expensive one); full sweeps
+#: GGX for the energy normalizations, whose lobe shapes the distributions tell apart, and
+#: Beckmann alone for the classic ones, which differ from every microfacet model by their
+#: missing normalization (with GGX for both, the full report took 32.6 min cold, over its 25)
 SWEPT_DISTRIBUTIONS = {"tiny": DISTRIBUTIONS, "quick": ("beckmann",), "full": DISTRIBUTIONS}
+CLASSIC_DISTRIBUTIONS = {"tiny": DISTRIBUTIONS, "quick": ("beckmann",), "full": ("beckmann",)}
 
 
 def empirical(model: str, norm: str, kind: str) -> dict:
@@ -92,7 +96,8 @@ def spec(budget: Budget) -> Experiment:
     for model in MODELS:
         for norm in NORMALIZATIONS:
             for kind in ("conductor", "plastic"):
-                for dist in SWEPT_DISTRIBUTIONS[budget.name]:
+                swept = SWEPT_DISTRIBUTIONS if norm == "energy" else CLASSIC_DISTRIBUTIONS
+                for dist in swept[budget.name]:
                     ref_name = f"rough{kind} {dist}"
                     pairs = [Pair(f"{model} {norm} vs {ref_name}, p={p:g}",
                                   Setup(f"{model} {norm}",
