@@ -31,8 +31,10 @@ from mi_local.study.spec import (
 )
 
 ORDER = 10
-SWEEP = {"tiny": (10.0, 1000.0), "quick": (10.0, 1000.0),  # quick: within its 3 minutes
-         "full": (3.0, 10.0, 30.0, 100.0, 1000.0, 10000.0)}
+#: quick within its 3 minutes; full within its 25 (with p = 30 as well, and converged
+#: images at 1024 spp over 8 seeds, the full report took 32.6 min cold, measured)
+SWEEP = {"tiny": (10.0, 1000.0), "quick": (10.0, 1000.0),
+         "full": (3.0, 10.0, 100.0, 1000.0, 10000.0)}
 KD = [0.5, 0.15, 0.1]
 KS_PLASTIC = 0.04
 IOR = 1.49
@@ -40,12 +42,8 @@ MODELS = ("phong", "blinnphong")
 NORMALIZATIONS = ("energy", "classic")
 DISTRIBUTIONS = ("beckmann", "ggx")
 #: the distributions each budget sweeps: quick keeps its 3-minute budget with Beckmann only
-#: (the GGX groups double this experiment, the report's most expensive one); full sweeps
-#: GGX for the energy normalizations, whose lobe shapes the distributions tell apart, and
-#: Beckmann alone for the classic ones, which differ from every microfacet model by their
-#: missing normalization (with GGX for both, the full report took 32.6 min cold, over its 25)
+#: (the GGX groups double this experiment, the report's most expensive one)
 SWEPT_DISTRIBUTIONS = {"tiny": DISTRIBUTIONS, "quick": ("beckmann",), "full": DISTRIBUTIONS}
-CLASSIC_DISTRIBUTIONS = {"tiny": DISTRIBUTIONS, "quick": ("beckmann",), "full": ("beckmann",)}
 
 
 def empirical(model: str, norm: str, kind: str) -> dict:
@@ -96,8 +94,7 @@ def spec(budget: Budget) -> Experiment:
     for model in MODELS:
         for norm in NORMALIZATIONS:
             for kind in ("conductor", "plastic"):
-                swept = SWEPT_DISTRIBUTIONS if norm == "energy" else CLASSIC_DISTRIBUTIONS
-                for dist in swept[budget.name]:
+                for dist in SWEPT_DISTRIBUTIONS[budget.name]:
                     ref_name = f"rough{kind} {dist}"
                     pairs = [Pair(f"{model} {norm} vs {ref_name}, p={p:g}",
                                   Setup(f"{model} {norm}",

@@ -405,7 +405,7 @@ def test_budget_passes_build_the_ladder():
 
     for b in BUDGETS.values():
         assert list(np.cumsum(b.passes())) == b.ladder()
-    assert BUDGETS["quick"].seeds >= 3 and BUDGETS["full"].seeds >= 8
+    assert BUDGETS["quick"].seeds >= 3 and BUDGETS["full"].seeds >= 6
 
 
 def test_golden_section_and_cross_relmse():

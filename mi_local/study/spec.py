@@ -47,11 +47,11 @@ class Budget:
 BUDGETS: dict[str, Budget] = {
     "tiny": Budget("tiny", 24, 64, 16, (24, 8, 8), 48, 1 << 12, seeds=3, min_timing=0.005),
     "quick": Budget("quick", 64, 512, 64, (48, 16, 16), 96, 1 << 16, seeds=3),
-    # full: 8 seeds of a ladder to 128 spp cost about what one ladder to 512 spp (each
-    # rung a separate render) did before. The converged images hold 4x the top rung's
+    # full: 6 seeds of a ladder to 128 spp. The converged images hold 4x the top rung's
     # samples: their noise no longer enters the squared bias (two independent halves),
-    # only its interval (1024 spp took the full report to 32.6 min cold, measured)
-    "full": Budget("full", 128, 512, 128, (90, 45, 45), 160, 1 << 18, full=True, seeds=8),
+    # only its interval (1024 spp, 8 seeds and a sixth exponent in phong_vs_microfacet
+    # took the full report to 32.6 min cold, measured; its budget is 25)
+    "full": Budget("full", 128, 512, 128, (90, 45, 45), 160, 1 << 18, full=True, seeds=6),
 }
 
 
