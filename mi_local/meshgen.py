@@ -50,23 +50,27 @@ def icosphere(level: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return p, p.copy(), np.array(faces, dtype=np.uint32)
 
 
-def write_ply(path: Path, positions: np.ndarray, normals: np.ndarray, faces: np.ndarray) -> None:
-    """A binary little-endian PLY with x y z nx ny nz per vertex and triangle faces."""
-    header = (
-        "ply\nformat binary_little_endian 1.0\n"
-        f"element vertex {len(positions)}\n"
-        "property float x\nproperty float y\nproperty float z\n"
-        "property float nx\nproperty float ny\nproperty float nz\n"
-        f"element face {len(faces)}\n"
-        "property list uchar uint vertex_indices\nend_header\n"
-    )
-    vertex = np.hstack([positions, normals]).astype("<f4")
+def write_ply(path: Path, positions: np.ndarray, faces: np.ndarray,
+              normals: np.ndarray | None = None, texcoords: np.ndarray | None = None) -> None:
+    """A binary little-endian PLY that Mitsuba's ``ply`` shape loads: x y z, optionally
+    nx ny nz and u v per vertex, triangle faces; written atomically."""
+    from mi_local.io import atomic_path
+
+    p = np.asarray(positions)
+    props = [("x", p[:, 0]), ("y", p[:, 1]), ("z", p[:, 2])]
+    if normals is not None:
+        props += [(k, normals[:, i]) for i, k in enumerate(("nx", "ny", "nz"))]
+    if texcoords is not None:
+        props += [("u", texcoords[:, 0]), ("v", texcoords[:, 1])]
+    header = ["ply", "format binary_little_endian 1.0", f"element vertex {len(p)}"]
+    header += [f"property float {name}" for name, _ in props]
+    header += [f"element face {len(faces)}", "property list uchar uint vertex_indices",
+               "end_header"]
+    vertex = np.stack([c for _, c in props], axis=1).astype("<f4")
     face = np.zeros(len(faces), dtype=[("n", "u1"), ("i", "<u4", (3,))])
     face["n"], face["i"] = 3, faces
-    with open(path, "wb") as fh:
-        fh.write(header.encode("ascii"))
-        fh.write(vertex.tobytes())
-        fh.write(face.tobytes())
+    with atomic_path(Path(path)) as tmp:
+        tmp.write_bytes(("\n".join(header) + "\n").encode() + vertex.tobytes() + face.tobytes())
 
 
 def mesh(name: str, positions, faces, normals=None, bsdf=None):
@@ -95,7 +99,7 @@ def main(argv: list[str]) -> None:
     out.mkdir(parents=True, exist_ok=True)
     for level in LEVELS:
         p, n, f = icosphere(level)
-        write_ply(out / f"icosphere_{level}.ply", p, n, f)
+        write_ply(out / f"icosphere_{level}.ply", p, f, normals=n)
         print(f"{out / f'icosphere_{level}.ply'}: {len(p)} vertices, {len(f)} faces")
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from mi_local.convert.text import Statement, Warn, numbers, statements
-from mi_local.io import atomic_path
+from mi_local.meshgen import write_ply as write_ply_arrays
 
 DEFAULT_MATERIAL = "(no usemtl)"
 #: statements of the OBJ format that describe no triangle geometry and are skipped
@@ -166,18 +166,5 @@ def group_mesh(scene: ObjScene, group: Group) -> dict[str, np.ndarray | None]:
 
 
 def write_ply(path: Path, mesh: dict) -> None:
-    """A binary little-endian PLY that Mitsuba's ``ply`` shape loads."""
-    p, f, t, n = mesh["positions"], mesh["faces"], mesh["texcoords"], mesh["normals"]
-    props = [("x", p[:, 0]), ("y", p[:, 1]), ("z", p[:, 2])]
-    if n is not None:
-        props += [("nx", n[:, 0]), ("ny", n[:, 1]), ("nz", n[:, 2])]
-    if t is not None:
-        props += [("u", t[:, 0]), ("v", t[:, 1])]
-    header = ["ply", "format binary_little_endian 1.0", f"element vertex {len(p)}"]
-    header += [f"property float {name}" for name, _ in props]
-    header += [f"element face {len(f)}", "property list uchar int vertex_indices", "end_header"]
-    vertex = np.stack([c for _, c in props], axis=1).astype("<f4")
-    face = np.zeros(len(f), dtype=[("n", "u1"), ("i", "<i4", (3,))])
-    face["n"], face["i"] = 3, f
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(("\n".join(header) + "\n").encode() + vertex.tobytes() + face.tobytes())
+    """One material's mesh as a PLY (:func:`mi_local.meshgen.write_ply`)."""
+    write_ply_arrays(path, mesh["positions"], mesh["faces"], mesh["normals"], mesh["texcoords"])
