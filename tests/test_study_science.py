@@ -101,7 +101,8 @@ def test_uniform_weights_reproduce_the_grid_fit():
     ps = [10.0, 100.0]
     m = brdf.fit_mapping(["phong"], ["ggx"], ps, grid=(24, 8, 8), n_alpha=48)
     wi, wo = brdf.rusinkiewicz_grid(24, 8, 8)
-    w = brdf.fit_weighted(["phong"], ["ggx"], ps, wi, wo, np.full(len(wi), 3.0), n_alpha=48)
+    w = brdf.fit_weighted(["phong"], ["ggx"], ps, wi, wo, np.full(len(wi), 3.0), n_alpha=48,
+                            alpha_range=(1e-3, 1.5))  # the grid fit's range
     assert w["fits"]["phong/ggx"]["alpha"] == pytest.approx(m["fits"]["phong/ggx"]["alpha"])
 
 
@@ -256,3 +257,95 @@ def test_group_finding_states_verdicts_and_ties():
     assert "differs: squared relative bias 0.05 [0.04, 0.06] (margin 0.001)" in text
     g["pairs"][0]["mapping"]["tied"] = ["walter"]
     assert "at p = 10 the model's own Walter mapping is closest" in findings.finding(g)
+
+
+def _overlay(name, times, reference="m lobe+MIS", ties=()):
+    pairs = []
+    for label, t in times.items():
+        rows = [{"winner": "tie" if label in ties else "reference"}]
+        pairs.append({"name": f"{name} {label}", "x": None, "empirical": label,
+                      "reference": reference,
+                      "convergence": {"time_to_target": t, "bias": 0.0,
+                                      "time_to_target_extrapolated": False,
+                                      "equal_time": rows, "time_stops_improving": None}})
+    return {"name": name, "title": name, "sweep": None, "overlay": True, "note": "",
+            "pairs": pairs}
+
+
+def test_sampling_answer_is_one_sentence_over_every_group():
+    sec = {"name": "sampling_efficiency", "groups": [
+        _overlay("m_p10", {"m lobe+MIS": 0.2, "m cosine+MIS": 0.21, "m lobe only": 30.0},
+                 ties=("m cosine+MIS",)),
+        _overlay("m_p1000", {"m lobe+MIS": 0.25, "m cosine+MIS": 2.5, "m lobe only": 50.0}),
+        _overlay("m_p10000", {"m lobe+MIS": 0.3, "m cosine+MIS": None, "m lobe only": 60.0})]}
+    text = findings.answer(sec)
+    assert text.startswith("lobe+MIS reaches 1% relMSE first in 3 of 3 cases (200 ms to 300 ms)")
+    assert "cosine+MIS 1.05x to 10x (tied at every equal time in 1 of 2)" in text
+    assert "lobe only 150x to 200x" in text and "cosine+MIS never in 1" in text
+    assert text.count(". ") == 0 and text.endswith(".")  # one sentence
+
+
+def test_dispersion_answer_states_the_deviation_and_the_cost():
+    bands = [{"nm": nm, "difference_deg": d, "pixel_deg": 0.05, "within_pixel": abs(d) < 0.05}
+             for nm, d in ((450, 0.001), (550, -0.007), (650, 0.002))]
+    cost = {"dispersive": {"cost_ratio": 10.7, "cost_ratio_95": [6.2, 18.6]},
+            "constant": {"cost_ratio": 1.0, "cost_ratio_95": [0.6, 1.7]}}
+    sec = {"name": "dispersion", "groups": [], "tables": [
+        {"name": "deviation", "title": "t", "numbers": {"glass": "n-sf11", "bands": bands}},
+        {"name": "hero_cost", "title": "c", "numbers": cost}]}
+    text = findings.answer(sec)
+    assert text.startswith("Yes: the 3 bands (450, 550, 650 nm) leave the n-sf11 prism within "
+                           "0.007 deg")
+    assert "10.7x [6.2, 18.6]" in text
+    bands[1]["difference_deg"], bands[1]["within_pixel"] = 0.2, False
+    assert findings.answer(sec).startswith("No: ")
+
+
+def test_ranked_answer_names_the_closest_only_outside_the_intervals():
+    def group(mode, values):
+        return {"name": f"shading_{mode}", "title": mode, "sweep": "triangles",
+                "overlay": False, "note": "",
+                "pairs": [{**_pair(f"{mode} {x}", x, v, lo, hi, "differs"),
+                           "empirical": f"{mode} shading", "reference": "fine",
+                           "speed_ratio": {"value": speed}}
+                          for x, (v, lo, hi), speed in zip((80.0, 1280.0), values, (0.7, 0.8),
+                                                           strict=True)]}
+
+    sec = {"name": "shading_modes", "groups": [
+        group("flat", [(0.25, 0.2, 0.3), (0.004, 0.002, 0.006)]),
+        group("phong", [(0.03, 0.02, 0.04), (0.001, 0.0006, 0.0013)]),
+        group("gouraud", [(0.038, 0.026, 0.05), (0.0028, 0.002, 0.0049)])]}
+    text = findings.answer(sec)
+    assert text.startswith("At triangles = 80 phong shading comes closest (0.03 [0.02, 0.04]), "
+                           "tied within the 95 % intervals with gouraud shading")
+    assert "ahead of flat shading (0.25 [0.2, 0.3])" in text
+    assert "at triangles = 1280 phong shading comes closest" in text
+    assert "gouraud shading 0.7 to 0.8x the time of fine." in text
+
+
+def test_an_agreeing_pair_has_no_stopping_time():
+    g = {"name": "g", "title": "g", "sweep": "k", "overlay": False, "note": "",
+         "pairs": [_pair("a", 0.0, 1e-16, 9e-17, 2e-16, "agrees"),
+                   _pair("b", 1.0, 5.0, 4.0, 6.0, "differs")]}
+    g["pairs"][0]["convergence"]["time_stops_improving"] = 3e12  # float round-off's floor
+    g["pairs"][1]["convergence"]["time_stops_improving"] = 0.01
+    text = findings.finding(g)
+    assert "stops improving after 10 ms" in text and "min" not in text
+
+
+def test_image_weighted_fit_reaches_below_the_grid_fits_floor():
+    """A GGX fit of a sharp mirror lobe over a few off-peak directions wants a tiny alpha;
+    the fit says when its optimum is the range's edge."""
+    rng = np.random.default_rng(3)
+
+    def directions(n):
+        t, f = np.radians(rng.uniform(10, 60, n)), rng.uniform(0, 2 * np.pi, n)
+        return np.stack([np.sin(t) * np.cos(f), np.sin(t) * np.sin(f), np.cos(t)], axis=1)
+
+    wi, wo = directions(200), directions(200)
+    fit = brdf.fit_weighted(["phong"], ["ggx"], [10.0, 1e4], wi, wo, np.ones(200), 48)
+    f = fit["fits"]["phong/ggx"]
+    assert len(f["at_edge"]) == 2 and f["at_edge"][0] is False
+    narrow = brdf.fit_weighted(["phong"], ["ggx"], [10.0], wi, wo, np.ones(200), 48,
+                               (0.5, 1.5))["fits"]["phong/ggx"]
+    assert narrow["at_edge"] == [True] and narrow["alpha"][0] < 0.55

@@ -247,14 +247,16 @@ def _fit_model(model: str, ps: Sequence[float], table: np.ndarray, log_a: np.nda
     refined by a parabola through the three best grid points (in log alpha)."""
     emp = mi.load_dict(empirical_dict(model, ps[0], int_ior))
     w = None if weights is None else np.asarray(weights, float) / np.sum(weights)
-    fit_a, resid = [], []
+    fit_a, resid, edge = [], [], []
     for p in ps:
         set_param(emp, "exponent", float(p))
         e = np.cbrt(eval_cos(emp, wi, wo)[:, 0])
         sq = (table - e) ** 2
         err = sq.mean(axis=1) if w is None else sq @ w
         n_alpha = len(log_a)
-        k = int(np.clip(np.argmin(err), 1, n_alpha - 2))
+        k_min = int(np.argmin(err))
+        edge.append(k_min in (0, n_alpha - 1))  # the optimum may lie outside the range
+        k = int(np.clip(k_min, 1, n_alpha - 2))
         y0, y1, y2 = err[k - 1:k + 2]
         denom = y0 - 2 * y1 + y2
         shift = 0.5 * (y0 - y2) / denom if denom > 0 else 0.0
@@ -264,7 +266,7 @@ def _fit_model(model: str, ps: Sequence[float], table: np.ndarray, log_a: np.nda
         resid.append(float(math.sqrt(max(err.min(), 0.0)) / max(math.sqrt(e2), 1e-30)))
         if progress is not None:
             progress()
-    return {"alpha": fit_a, "residual": resid}
+    return {"alpha": fit_a, "residual": resid, "at_edge": edge}
 
 
 def fit_mapping(models: Sequence[str], distributions: Sequence[str], ps: Sequence[float],
@@ -347,11 +349,14 @@ def image_directions(scene, samples: int = 8, seed: int = 0,
 
 def fit_weighted(models: Sequence[str], distributions: Sequence[str], ps: Sequence[float],
                  wi: np.ndarray, wo: np.ndarray, weights: np.ndarray, n_alpha: int = 96,
-                 alpha_range: tuple[float, float] = (1e-3, 1.5)) -> dict:
+                 alpha_range: tuple[float, float] = (1e-4, 1.5)) -> dict:
     """The fit of :func:`fit_mapping` (reflection, F = 1 roughconductor) over given
     direction pairs with weights, e.g. :func:`image_directions`: the cube-root squared
-    error averaged with the weights. Returns ``{"fits": {"model/dist": {alpha,
-    residual}}, "n_directions": ...}``."""
+    error averaged with the weights. Its range reaches a decade below the grid fit's:
+    a mirror-direction lobe at p = 1e4 fitted with GGX over an image's directions wants
+    alpha < 1e-3 (the tails the image sees dominate the sharp peak). Returns
+    ``{"fits": {"model/dist": {alpha, residual, at_edge}}, "n_directions": ...}``
+    (``at_edge``: the optimum is the range's first or last alpha)."""
     alphas = np.geomspace(alpha_range[0], alpha_range[1], n_alpha)
     log_a = np.log(alphas)
     out: dict = {"fits": {}, "n_directions": int(len(wi)), "n_alpha": n_alpha}

@@ -179,7 +179,11 @@ def _finding(group: dict) -> str:
     else:
         t = max(c["time_to_target"] or math.inf for c in conv)
         text += f"; reaches 1% relMSE within {fmt_t(t if math.isfinite(t) else None)}"
-    stops = [c["time_stops_improving"] for c in conv if c["time_stops_improving"]]
+    # a pair shown equal has no bias floor to stop at: its "stop" is an extrapolation of
+    # float round-off (1e-16) along the noise curve, far past any budget
+    stops = [c["time_stops_improving"] for c, p in zip(conv, pairs, strict=True)
+             if c["time_stops_improving"]
+             and p.get("bias_sq", {}).get("verdict") != "agrees"]
     if stops:
         span = (fmt_t(min(stops)) if min(stops) == max(stops)
                 else f"{fmt_t(min(stops))}-{fmt_t(max(stops))}")
@@ -263,11 +267,18 @@ def _ngan_answer(sec: dict) -> str:
                 f"equal within their paired 95 % intervals at {len(both) - len(apart)} of "
                 f"{len(both)} pairs")
         if apart:
-            kinds = sorted({g["title"] for g, _ in apart})
-            text += (f"; they part at {len(apart)} ({_join(kinds)}), where the image holds "
-                     "what a fit of the pure lobe to the F = 1 conductor cannot see: the "
-                     "plastic's diffuse base and Fresnel, or the classic lobe's missing "
-                     "normalization, which the image-space fit trades against the width")
+            plastic = sum("plastic" in g["name"] for g, _ in apart)
+            classic = sum("classic" in g["name"] and "plastic" not in g["name"]
+                          for g, _ in apart)
+            rest = len(apart) - plastic - classic
+            where = [f"{plastic} against roughplastic"] if plastic else []
+            where += [f"{classic} classic lobes against the conductor"] if classic else []
+            where += [f"{rest} energy-normalized lobes against the conductor"] if rest else []
+            text += (f"; they part at {len(apart)} ({_join(where)}), where the image holds "
+                     "what a fit of the pure lobe to the F = 1 conductor cannot see (the "
+                     "plastic's diffuse base and Fresnel, the classic lobe's missing "
+                     "normalization, or a lobe's tail off the directions the image samples "
+                     "densely)")
         sentences.append(text + ".")
     classic = [p for g, p in _pairs(sec, model="blinnphong_classic_conductor")]
     energy = [p for g, p in _pairs(sec, model="blinnphong_energy_conductor")]
@@ -369,8 +380,130 @@ def _generic_answer(sec: dict) -> str:
     return " ".join(sentences)
 
 
-ANSWERS = {"phong_vs_microfacet": _ngan_answer, "glossy_refraction": _mapping_answer,
-           "fit_by_gradient": _gradient_answer}
+def _strategy(label: str, prefix: str) -> str:
+    return label[len(prefix):].strip() if label.startswith(prefix) else label
+
+
+def _sampling_answer(sec: dict) -> str:
+    """Overlay groups (strategies against one reference, sampling_efficiency): which
+    strategy reaches 1 % relMSE first, and the others' time ratios over every group."""
+    groups = [g for g in sec["groups"] if g["overlay"]]
+    if not groups:
+        return _generic_answer(sec)
+    first: dict[str, list[float]] = {}
+    ratios: dict[str, list[float]] = {}
+    ties: dict[str, int] = {}
+    never: dict[str, int] = {}
+    extrapolated = 0
+    for g in groups:
+        labels = [p["empirical"] for p in g["pairs"]]
+        prefix = labels[0].split(" ")[0] + " " if len({x.split(" ")[0] for x in labels}) == 1 \
+            else ""
+        reference = g["pairs"][0].get("reference")
+        timed = [(p["convergence"]["time_to_target"], _strategy(p["empirical"], prefix), p)
+                 for p in g["pairs"]]
+        reach = sorted((t, n, p) for t, n, p in timed if t is not None)
+        for t, n, _ in timed:
+            if t is None:
+                never[n] = never.get(n, 0) + 1
+        if not reach:
+            continue
+        best_t, best, _ = reach[0]
+        first.setdefault(best, []).append(best_t)
+        for t, n, p in reach[1:]:
+            ratios.setdefault(n, []).append(t / best_t)
+            extrapolated += bool(p["convergence"].get("time_to_target_extrapolated"))
+            rows = p["convergence"].get("equal_time") or []
+            if p["empirical"] != reference and rows and all(r["winner"] == "tie" for r in rows):
+                ties[n] = ties.get(n, 0) + 1
+    if not first:
+        return "No strategy reaches 1% relMSE within the budget."
+    n = len(groups)
+    parts = [f"{k} reaches 1% relMSE first in {len(v)} of {n} cases "
+             f"({fmt_t(min(v))} to {fmt_t(max(v))})"
+             for k, v in sorted(first.items(), key=lambda kv: -len(kv[1]))]
+    others = []
+    for k, r in sorted(ratios.items(), key=lambda kv: min(kv[1])):
+        text = f"{k} {min(r):.3g}x to {max(r):.3g}x" if len(r) > 1 else f"{k} {r[0]:.3g}x"
+        if ties.get(k):
+            text += f" (tied at every equal time in {ties[k]} of {len(r)})"
+        others.append(text)
+    sentence = "; ".join(parts)
+    if others:
+        sentence += (f"; the others need, of the fastest strategy's time, "
+                     f"{_join(others)}")
+    if extrapolated:
+        sentence += " (past the ladder's longest render the times are extrapolated)"
+    if never:
+        sentence += "; " + _join([f"{k} never in {v}" for k, v in never.items()])
+    return sentence + "."
+
+
+def _dispersion_answer(sec: dict) -> str:
+    """The prism's bands against the analytic deviation, and the hero collapse's cost."""
+    tables = {t["name"]: t.get("numbers") for t in sec.get("tables", [])}
+    dev, cost = tables.get("deviation"), tables.get("hero_cost")
+    if not dev or not cost:
+        return _generic_answer(sec)
+    bands = dev["bands"]
+    worst = max(abs(b["difference_deg"]) for b in bands)
+    inside = all(b["within_pixel"] for b in bands)
+    pixel = min(b["pixel_deg"] for b in bands)
+    head = "Yes" if inside else "No"
+    nms = ", ".join(f"{b['nm']:g}" for b in bands)
+    text = (f"{head}: the {len(bands)} bands ({nms} nm) "
+            f"leave the {dev['glass']} prism within {worst:.2g} deg of the analytic "
+            f"deviation, {'inside' if inside else 'outside'} one pixel ({pixel:.2g} deg)")
+    d = cost.get("dispersive")
+    if d:
+        lo, hi = d["cost_ratio_95"]
+        text += (f"; the hero-wavelength collapse costs {d['cost_ratio']:.3g}x [{lo:.3g}, "
+                 f"{hi:.3g}] the constant index's relative variance x time")
+        g = cost.get("glossy")
+        if g:
+            lo, hi = g["cost_ratio_95"]
+            text += f" (glossydielectric {g['cost_ratio']:.3g}x [{lo:.3g}, {hi:.3g}])"
+    return text + "."
+
+
+def _ranked_answer(sec: dict) -> str:
+    """Groups that sweep the same values, one empirical setting each against one
+    reference (shading_modes): at each value, which comes closest outside the
+    intervals, and each one's time at equal spp relative to the reference."""
+    groups = [g for g in sec["groups"] if not g["overlay"]]
+    xs = sorted({p["x"] for g in groups for p in g["pairs"] if p.get("x") is not None})
+    if len(groups) < 2 or not xs or any(len(g["pairs"]) != len(xs) for g in groups):
+        return _generic_answer(sec)
+    sweep = groups[0]["sweep"]
+    parts = []
+    for x in xs:
+        at = sorted(((p["bias_sq"], p["empirical"]) for g in groups for p in g["pairs"]
+                     if p["x"] == x), key=lambda sn: sn[0]["value"])
+        (best, name), rest = at[0], at[1:]
+        tied = [f"{n} ({_iv(sq)})" for sq, n in rest if _compare(best, sq) == 0]
+        behind = [f"{n} ({_iv(sq)})" for sq, n in rest if _compare(best, sq) != 0]
+        text = f"at {sweep} = {x:g} {name} comes closest ({_iv(best)})"
+        if tied:
+            text += f", tied within the 95 % intervals with {_join(tied)}"
+        if behind:
+            text += f", ahead of {_join(behind)}"
+        parts.append(text)
+    sentence = "; ".join(parts)
+    speeds = []
+    for g in groups:
+        r = [p["speed_ratio"]["value"] for p in g["pairs"] if "speed_ratio" in p]
+        if r:
+            speeds.append(f"{g['pairs'][0]['empirical']} {_span(r)}x")
+    if speeds:
+        reference = groups[0]["pairs"][0].get("reference", "the reference")
+        sentence += f"; at equal spp they take {_join(speeds)} the time of {reference}"
+    return sentence[0].upper() + sentence[1:] + "."
+
+
+ANSWERS = {"shading_modes": _ranked_answer, "phong_vs_microfacet": _ngan_answer,
+           "glossy_refraction": _mapping_answer,
+           "fit_by_gradient": _gradient_answer, "sampling_efficiency": _sampling_answer,
+           "dispersion": _dispersion_answer}
 
 
 def answer(sec: dict) -> str:

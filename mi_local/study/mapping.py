@@ -101,7 +101,7 @@ def fit(exp: Experiment, budget: Budget, cache: RenderCache, variant: str) -> di
         float(v.p) for g in exp.groups for pair in g.pairs
         for s in (pair.empirical, pair.reference) for v in s.params.values()
         if isinstance(v, FittedAlpha)})
-    fields = {"mapping": 3, "models": list(spec.models), "dists": list(spec.distributions),
+    fields = {"mapping": 4, "models": list(spec.models), "dists": list(spec.distributions),
               "ps": ps, "grid": list(budget.fit_grid), "alphas": budget.fit_alphas,
               "variant": variant, "versions": versions()}
     if spec.int_ior is not None:
