@@ -296,6 +296,11 @@ def test_answers_come_first(page):
     sec = {**results["experiments"][0], "question": "Q: same pixels?", "answer": "A: yes, 0."}
     html = page_module.Page(finding).section(sec)
     assert html.index("Q: same pixels?") < html.index("A: yes, 0.") < html.index("<details")
+    # the card at the top carries the answer's first sentence, the section all of it
+    sec["answer"] = "No: 0.5 [0.4, 0.6]. The classic lobe differs at 3 of 3 (p = 10)."
+    cards = page_module.Page(finding).answer(sec, short=True)[1]
+    assert cards == "No: 0.5 [0.4, 0.6]."
+    assert "differs at 3 of 3" in page_module.Page(finding).section(sec)
 
 
 def test_relayout_redraws_every_plot_from_results_json(page, tmp_path):

@@ -310,6 +310,9 @@ class Page:
         (``short``: no list of a group's findings, for the cards at the top)."""
         question = html.escape(sec.get("question") or sec["title"])
         if sec.get("answer"):
+            sentences = re.split(r"(?<=\.)\s+(?=[A-Z])", sec["answer"])
+            if short and len(sentences) > 1:  # the card: the answer; the rest under it
+                return question, html.escape(sentences[0])
             return question, html.escape(sec["answer"])
         found = [(g["title"], self.finding(g)) for g in sec["groups"]]
         if len(found) == 1:
