@@ -407,48 +407,17 @@ def check_texture(plugin: str, name: str, texture: mi.Texture, *, maximum: float
 
 
 # --------------------------------------------------------------------------
-# The glossiness exponent: an opaque float, or a texture
+# A float that may be a texture (the glossiness exponent)
 # --------------------------------------------------------------------------
 
-#: the flags of ``exponent`` in ``traverse``: those of roughplastic's and
-#: roughconductor's ``alpha``, the lobe width it stands for
-EXPONENT_FLAGS = mi.ParamFlags.Differentiable | mi.ParamFlags.Discontinuous
 
-
-def read_exponent(props: mi.Properties, plugin: str, default: float, inf_hint: str):
-    """``exponent`` as an opaque ``mi.Float`` (a number) or a ``mi.Texture`` (a
-    ``<texture>`` or a nested dict, as Mitsuba 0.6's ``phong``), checked.
-
-    ``inf_hint`` completes the refusal of p = inf (which plugin to use instead).
-    A constant never becomes a texture: its kernel is the same as before.
-    """
-    if "exponent" in props and props.type("exponent") == mi.Properties.Type.Object:
-        texture = props.get_texture("exponent")
-        check_exponent(plugin, texture, inf_hint)
-        return texture
-    raw = props.get("exponent", default)
-    try:
-        is_inf = float(raw) == math.inf
-    except (TypeError, ValueError):
-        raise ParameterError(plugin, "exponent",
-                             f"must be a number or a texture (got {raw!r})") from None
-    if is_inf:
-        raise ParameterError(plugin, "exponent", f"is inf: {inf_hint}")
-    return opaque(get_float(props, plugin, "exponent", default, minimum=0.0))
-
-
-def check_exponent(plugin: str, exponent, inf_hint: str) -> None:
-    """Refuse a negative, NaN or infinite exponent (texels included)."""
-    if not isinstance(exponent, mi.Texture):
-        value = scalar(exponent)
-        if value == math.inf:
-            raise ParameterError(plugin, "exponent", f"is inf: {inf_hint}")
-        check_float(plugin, "exponent", value, minimum=0.0)
-        return
-    # texels: NaN, inf and < 0 named with their uv, read as the plugins read them (eval_1;
-    # so a raw bitmap is fine in spectral variants too, where it has no spectrum)
-    kind = _kind(exponent) if _is_builtin(exponent) and not _raw_bitmap(exponent) else (
-        "uv" if _raw_bitmap(exponent) else "unknown")
+def check_texel_values(plugin: str, name: str, texture: mi.Texture, inf_hint: str) -> None:
+    """Refuse NaN, inf and negative texels of a float given as a texture, named with
+    their uv; read as the plugins read them (``eval_1``: so a raw bitmap is fine in
+    spectral variants too, where it has no spectrum). ``inf_hint`` completes the
+    refusal of inf (which plugin to use instead)."""
+    kind = _kind(texture) if _is_builtin(texture) and not _raw_bitmap(texture) else (
+        "uv" if _raw_bitmap(texture) else "unknown")
     if kind in ("unknown", "unsupported"):  # not evaluable here: not checked (as check_texture)
         return
     uv = np.full((1, 2), 0.5)
@@ -456,9 +425,9 @@ def check_exponent(plugin: str, exponent, inf_hint: str) -> None:
         c = (np.arange(UV_GRID) + 0.5) / UV_GRID
         u, v = np.meshgrid(c, c)
         uv = np.concatenate([np.column_stack([u.ravel(), v.ravel()]),
-                             *_uv_points(exponent, TEXEL_LIMIT)])
+                             *_uv_points(texture, TEXEL_LIMIT)])
     with dr.suspend_grad():
-        values = _evaluate_1(exponent, uv)
+        values = _evaluate_1(texture, uv)
     bad = None
     if np.isnan(values).any():
         bad, what = np.isnan(values), "contains NaN"
@@ -468,7 +437,7 @@ def check_exponent(plugin: str, exponent, inf_hint: str) -> None:
         bad, what = values < 0, f"must be non-negative (got {values.min():g})"
     if bad is not None:
         u, v = uv[int(np.argmax(bad))]
-        raise ParameterError(plugin, "exponent", f"{what} at uv ({u:.3g}, {v:.3g})")
+        raise ParameterError(plugin, name, f"{what} at uv ({u:.3g}, {v:.3g})")
 
 
 def _raw_bitmap(texture: mi.Texture) -> bool:
@@ -491,19 +460,9 @@ def _evaluate_1(texture: mi.Texture, uv: np.ndarray) -> np.ndarray:
     return np.broadcast_to(out, (len(uv),)) if out.size == 1 else out
 
 
-def exponent_at(exponent, si, active=True):
-    """The exponent at the shading point: the opaque float itself, or the texture's
-    scalar value (``eval_1``; an RGB texture gives its luminance)."""
-    if isinstance(exponent, mi.Texture):
-        return exponent.eval_1(si, active)
-    return exponent
-
-
-def make_exponent_opaque(exponent) -> None:
-    """After an update: a float stays opaque (a texture's data is a variable already)."""
-    if not isinstance(exponent, mi.Texture):
-        dr.make_opaque(exponent)
-
-
-def describe_exponent(exponent) -> str:
-    return str(exponent) if isinstance(exponent, mi.Texture) else f"{scalar(exponent):.6g}"
+def float_at(value, si, active=True):
+    """A float parameter at the shading point: the opaque float itself, or a
+    texture's scalar value (``eval_1``; an RGB texture gives its luminance)."""
+    if isinstance(value, mi.Texture):
+        return value.eval_1(si, active)
+    return value

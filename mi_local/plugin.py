@@ -42,6 +42,15 @@ import types
 import drjit as dr
 import mitsuba as mi
 
+from mi_local.descriptor import (
+    Param,
+    Twin,
+    describe_params,
+    read_params,
+    recheck_params,
+    traverse_params,
+)
+
 #: The argument types of Mitsuba's plugin interfaces, per kind and method:
 #: (argument name, type name in the variant's ``mi`` namespace or None for an
 #: argument that is passed on as it is: contexts, interactions, samples, names).
@@ -121,20 +130,63 @@ def _dispatch(fn: types.FunctionType, name: str):
 
 
 class Plugin(metaclass=_PluginMeta):
-    """Marker base of every mi_local plugin."""
+    """Base of every mi_local plugin: its descriptor (``PARAMS``) and its traits.
+
+    ``PARAMS`` (:class:`mi_local.descriptor.Param`) drives reading and checking
+    (``__init__``), ``traverse``, the re-checks of ``parameters_changed`` and
+    ``to_string``; a plugin that overrides one of them calls ``super()`` for the
+    declared part. The traits are read by the study, the stability table, the
+    benchmark and the tests, so that none of them keeps a list of plugin names.
+    """
 
     NAME: str = ""
     KIND: str = ""
+    #: the parameters, in traverse and documentation order
+    PARAMS: tuple[Param, ...] = ()
+    #: the nearest Mitsuba built-in and how our parameters map onto it (or None)
+    TWIN: Twin | None = None
+    #: the float64 model of :mod:`mi_local.stability.reference` that this plugin
+    #: evaluates (f cos_o), or None
+    REFERENCE: str | None = None
 
     def __init__(self, props: mi.Properties) -> None:
-        """Nothing to do: the Mitsuba base is constructed before the plugin's ``__init__``."""
+        """Read the declared parameters (the Mitsuba base is constructed before)."""
+        read_params(self, props)
+
+    def traverse(self, callback) -> None:
+        traverse_params(self, callback)
+
+    def parameters_changed(self, keys) -> None:
+        recheck_params(self, keys)
 
     def to_string(self) -> str:
-        return f"{type(self).__name__}[{self.NAME}]"
+        return describe_params(self)
+
+    @classmethod
+    def example(cls) -> dict:
+        """A typical instance's dict, for tests and benchmarks (a light placed
+        where it lights the origin)."""
+        return {"type": cls.NAME}
+
+    @classmethod
+    def variations(cls) -> list[dict]:
+        """:meth:`example` with each non-default choice of each string parameter."""
+        return [{**cls.example(), p.name: choice} for p in cls.PARAMS
+                if p.kind == "string" and not p.custom
+                for choice in p.choices if choice != p.default]
 
 
 class BSDFPlugin(Plugin):
     KIND = "bsdf"
+    #: "one": nothing below the horizon (eval = pdf = 0 unless cos_i, cos_o > 0);
+    #: "two": both sides scatter
+    SIDES: str = "one"
+    #: the components: a reflected and / or a transmitted one
+    REFLECTS: bool = True
+    TRANSMITS: bool = False
+    #: the parameters that make the model a pure, energy-normalized glossy lobe (the
+    #: study's mapping fits), or None where the model has no such setting
+    PURE_LOBE: dict | None = None
 
     def eval_pdf(self, ctx, si, wo, active=True):
         return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)

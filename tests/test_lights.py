@@ -280,8 +280,9 @@ def test_the_lights_share_one_base():
 
     shared = {"sample_direction", "eval_direction", "sample_position", "pdf_direction",
               "pdf_position", "sample_wavelengths", "eval", "bbox", "_init_light",
-              "_traverse_light", "_light_changed", "_emitted_wavelengths"}
-    model = {"_position", "_radiant", "sample_ray", "traverse", "parameters_changed", "to_string"}
+              "_emitted_wavelengths"}
+    # traverse, the re-checks and to_string come from each light's PARAMS (mi_local.descriptor)
+    model = {"_position", "_radiant", "sample_ray", "PARAMS", "parameters_changed"}
     assert shared <= set(vars(D3DLight))
     for cls in (D3DPoint, D3DSpot):
         assert issubclass(cls, D3DLight)

@@ -50,12 +50,11 @@ import drjit as dr
 import mitsuba as mi
 
 from mi_local import ior, lobes
+from mi_local.descriptor import Param
 from mi_local.params import (
     ParameterError,
     check_float,
     check_supported,
-    check_texture,
-    get_float,
     opaque,
     scalar,
     texture_range,
@@ -151,6 +150,69 @@ def pick(values: list, scaled):
     return out
 
 
+def check_sigma(plugin: str, texture: mi.Texture) -> None:
+    """Refuse NaN and negative values where the texture can be evaluated (inf is allowed)."""
+    check_supported(plugin, "sigma_a", texture)
+    found = texture_range(texture)
+    if found is not None:
+        lo, hi = found
+        check_sigma_range(plugin, lo, hi, math.isnan(lo) or math.isnan(hi))
+
+
+def check_sigma_range(plugin: str, lo: float, hi: float, has_nan: bool) -> None:
+    if has_nan:
+        raise ParameterError(plugin, "sigma_a", "contains NaN")
+    if lo < 0:
+        raise ParameterError(plugin, "sigma_a", f"must be non-negative (got {lo})")
+
+
+_DIFF = ("differentiable",)
+_IOR = "float or string"
+#: the parameters of both dielectrics (the interior index is read by read_interior)
+DIELECTRIC_PARAMS = (
+    Param("int_ior", "float", "bk7", "interior index of refraction, or a name of Mitsuba's "
+          "table (\"bk7\", \"water\", \"diamond\", ...); > 0", custom=True, type_text=_IOR),
+    Param("int_glass", "string", None, "instead of ``int_ior``: a dispersive glass of "
+          ":data:`mi_local.ior.GLASSES`, each cited there with its reference medium: \"n-bk7\" "
+          "(Schott N-BK7, n_d = 1.51680 relative to air), \"n-sf11\" (Schott N-SF11, V_d "
+          "25.68), \"sf11-classic\" (Schott SF11, V_d 25.76), \"fused_silica\" (Malitson), "
+          "\"diamond\" (Peter), all relative to air, and \"water\" (Daimon & Masumura, "
+          "absolute); \"bk7\" and \"sf11\" are aliases of \"n-bk7\" and \"n-sf11\". RGB "
+          "variants use its index at the d line (587.56 nm)", custom=True,
+          default_text="(none)"),
+    Param("int_sellmeier", "string", None, "instead of ``int_ior``: \"B1, B2, B3, C1, C2, "
+          "C3\", n^2 = 1 + sum B_i l^2 / (l^2 - C_i), l in um, C_i >= 0 in um^2, an absolute n "
+          "(relative to vacuum). RGB variants: its index at 587.56 nm", custom=True,
+          default_text="(none)"),
+    Param("int_cauchy", "string", None, "instead of ``int_ior``: \"A, B\", n = A + B / l^2, "
+          "l in um, B in um^2; n > 0 over 360-830 nm, an absolute n. RGB variants: its index "
+          "at 587.56 nm", custom=True, default_text="(none)"),
+    Param("int_relative_to", "string", "vacuum", "with ``int_sellmeier`` or ``int_cauchy`` "
+          "only: the formula's reference medium, \"vacuum\" (an absolute n) or \"air\" (n "
+          "relative to air, as a glass maker's data sheet gives it: made absolute with "
+          "Mitsuba's air, 1.000277)", custom=True, choices=ior.REFERENCES),
+    Param("ext_ior", "float", "air", "exterior index of refraction (as ``int_ior``; constant "
+          "over wavelength)", custom=True, type_text=_IOR),
+    # as roughdielectric's: a moving refraction (Differentiable | Discontinuous)
+    Param("eta", "float", 1.5, "int_ior / ext_ior", range=(0.0, None), strict=True,
+          flags=("differentiable", "discontinuous"), opaque=True, recheck=True, custom=True,
+          xml=False),
+    Param("sigma_a", "texture", 0.0, "absorption coefficient beta per scene unit; >= 0, inf "
+          "allowed (opaque: the weight is 0 and the sample is invalid, no NaN). Traversed (the "
+          "uniform values are opaque: a sweep does not recompile)", range=(0.0, None),
+          allow_inf=True, flags=_DIFF, recheck=True, custom=True, check=check_sigma,
+          type_text="float, spectrum, unbounded RGB or texture"),
+    # a smooth factor (homogeneous's is NonDifferentiable, but an optimiser may well fit it)
+    Param("scale", "float", 1.0, "multiplies ``sigma_a``; traversed, opaque",
+          range=(0.0, None), flags=_DIFF, opaque=True, recheck=True),
+    Param("specular_reflectance", "texture", 1.0, "as in ``dielectric``: a factor on the "
+          "reflected light (not physical)", range=(0.0, None), flags=_DIFF, recheck=True,
+          optional=True, default_text="1 (absent)", type_text="texture or spectrum"),
+    Param("specular_transmittance", "texture", 1.0, "as in ``dielectric``: a factor on the "
+          "transmitted light", range=(0.0, None), flags=_DIFF, recheck=True, optional=True,
+          default_text="1 (absent)", type_text="texture or spectrum"),
+)
+
 #: the largest float32 below 1 (a remapped sample stays in [0, 1))
 ONE_MINUS_EPS = 0.99999994
 
@@ -158,7 +220,12 @@ ONE_MINUS_EPS = 0.99999994
 class DielectricInterface(BSDFPlugin):
     """Base of the two dielectrics: parameters, traversal, absorption."""
 
+    PARAMS = DIELECTRIC_PARAMS
+    SIDES = "two"
+    TRANSMITS = True
+
     def __init__(self, props: mi.Properties):
+        super().__init__(props)  # scale and the optional specular factors
         name = self.NAME
         interior = read_interior(props, name)
         ext_ior = read_ior(props, name, "ext_ior", "air")
@@ -172,16 +239,7 @@ class DielectricInterface(BSDFPlugin):
         self.m_dispersion = (self.m_index if self.m_index is not None and mi.is_spectral
                              and self.m_index.disperses else None)
         self.m_inv_n_d = 1.0 / (interior.n_d if self.m_index is not None else interior)
-        self.m_scale = opaque(get_float(props, name, "scale", 1.0, minimum=0.0))
         self.m_sigma_a = self._read_sigma(props)
-
-        self.m_specular_reflectance = None
-        self.m_specular_transmittance = None
-        for key in ("specular_reflectance", "specular_transmittance"):
-            if key in props:
-                tex = props.get_texture(key, 1.0)
-                check_texture(name, key, tex)
-                setattr(self, "m_" + key, tex)
 
     # ---------------------------------------------------------- parameters
 
@@ -191,7 +249,7 @@ class DielectricInterface(BSDFPlugin):
         if kind == _T.Color:
             rgb = [float(c) for c in props.get(key)]
             props.mark_queried(key)
-            self._check_sigma_range(min(rgb), max(rgb), any(math.isnan(c) for c in rgb))
+            check_sigma_range(name, min(rgb), max(rgb), any(math.isnan(c) for c in rgb))
             top = max(rgb)
             if mi.is_spectral and math.isinf(top):
                 raise ParameterError(
@@ -210,42 +268,8 @@ class DielectricInterface(BSDFPlugin):
         if varies_over_surface(texture):
             warn(f"{name}: a spatially varying sigma_a is looked up at the vertex where an "
                  "inside segment ends, not along the segment (a surface texture, not a volume)")
-        self._check_sigma(texture)
+        check_sigma(name, texture)
         return texture
-
-    def _check_sigma(self, texture: mi.Texture) -> None:
-        """Refuse NaN and negative values where the texture can be evaluated (inf is allowed)."""
-        check_supported(self.NAME, "sigma_a", texture)
-        found = texture_range(texture)
-        if found is not None:
-            lo, hi = found
-            self._check_sigma_range(lo, hi, math.isnan(lo) or math.isnan(hi))
-
-    def _check_sigma_range(self, lo: float, hi: float, has_nan: bool) -> None:
-        if has_nan:
-            raise ParameterError(self.NAME, "sigma_a", "contains NaN")
-        if lo < 0:
-            raise ParameterError(self.NAME, "sigma_a", f"must be non-negative (got {lo})")
-
-    def traverse(self, callback):
-        # eta as roughdielectric's (a moving refraction: Differentiable | Discontinuous);
-        # scale multiplies sigma_a, a smooth factor (homogeneous's is NonDifferentiable,
-        # but an optimiser may well fit it)
-        callback.put("eta", self.m_eta, mi.ParamFlags.Differentiable | mi.ParamFlags.Discontinuous)
-        callback.put("scale", self.m_scale, mi.ParamFlags.Differentiable)
-        callback.put("sigma_a", self.m_sigma_a, mi.ParamFlags.Differentiable)
-        if self.m_specular_reflectance is not None:
-            callback.put("specular_reflectance", self.m_specular_reflectance,
-                         mi.ParamFlags.Differentiable)
-        if self.m_specular_transmittance is not None:
-            callback.put("specular_transmittance", self.m_specular_transmittance,
-                         mi.ParamFlags.Differentiable)
-
-    def parameters_changed(self, keys):
-        check_float(self.NAME, "eta", scalar(self.m_eta), minimum=0.0, strict=True)
-        check_float(self.NAME, "scale", scalar(self.m_scale), minimum=0.0)
-        dr.make_opaque(self.m_eta, self.m_scale)
-        self._check_sigma(self.m_sigma_a)
 
     # ---------------------------------------------------------- evaluation
 
@@ -285,15 +309,11 @@ class DielectricInterface(BSDFPlugin):
         ``eval(wo = z) * pi``, 2.05 for a glossy one; ``whitted`` uses this as k_a)."""
         return mi.Spectrum(0.0)
 
-    def _describe(self) -> str:
-        parts = [f"eta={scalar(self.m_eta):.6g}"]
-        if self.m_index is not None:
-            parts.append(f"index={self.m_index.kind}{self.m_index.b + self.m_index.c}"
-                         f" relative to {self.m_index.relative_to}"
-                         + (" (dispersive)" if self.m_dispersion is not None else ""))
-        parts += [f"sigma_a={self.m_sigma_a}", f"scale={scalar(self.m_scale):.6g}"]
-        if self.m_specular_reflectance is not None:
-            parts.append(f"specular_reflectance={self.m_specular_reflectance}")
-        if self.m_specular_transmittance is not None:
-            parts.append(f"specular_transmittance={self.m_specular_transmittance}")
-        return ", ".join(parts)
+    def to_string(self) -> str:
+        described = super().to_string()
+        if self.m_index is None:
+            return described
+        index = (f"index={self.m_index.kind}{self.m_index.b + self.m_index.c} relative to "
+                 f"{self.m_index.relative_to}"
+                 + (" (dispersive)" if self.m_dispersion is not None else ""))
+        return f"{described[:-1]}, {index}]"

@@ -21,25 +21,38 @@ import mitsuba as mi
 import numpy as np
 
 from mi_local import lobes
-from mi_local.params import (
-    EXPONENT_FLAGS,
-    check_exponent,
-    check_texture,
-    describe_exponent,
-    exponent_at,
-    get_choice,
-    is_constant_zero,
-    make_exponent_opaque,
-    max_of_sum,
-    read_exponent,
-    warn,
-)
+from mi_local.descriptor import Param, Twin
+from mi_local.params import float_at, is_constant_zero, max_of_sum, warn
 from mi_local.plugin import BSDFPlugin
 
 NORMALIZATIONS = ("energy", "classic")
 INF_HINT = ("the p -> inf limit (a perfect mirror) is refused; "
             "use the built-in `conductor` with material='none' for a mirror")
 SAMPLINGS = ("lobe", "cosine")
+_DIFF = ("differentiable",)
+
+
+def glossy_params(normalizations: tuple[str, ...], normalization_doc: str) -> tuple[Param, ...]:
+    """The parameters of a diffuse + cos^p-lobe model (``normalization``'s choices its own)."""
+    return (
+        Param("diffuse_reflectance", "texture", 0.5, "k_d; the constant 0 removes the diffuse "
+              "lobe (and its cost)", range=(0.0, None), flags=_DIFF, recheck=True, attr="m_kd"),
+        Param("specular_reflectance", "texture", 0.2, "k_s; the constant 0 removes the glossy "
+              "lobe (and its cost)", range=(0.0, None), flags=_DIFF, recheck=True, attr="m_ks"),
+        # as roughplastic's and roughconductor's alpha: a lobe width
+        Param("exponent", "float", 30.0, "p, the glossiness. Finite: p = inf (a mirror) is "
+              "refused with a clear error; use ``conductor``. A number is an opaque ``mi.Float`` "
+              "in ``traverse`` (Differentiable | Discontinuous, as roughplastic's alpha); a "
+              "texture (as Mitsuba 0.6's phong: for example a one-channel ``bitmap`` with "
+              "``raw=true``) gives p per surface point through ``eval_1`` (an RGB texture: its "
+              "luminance), every texel checked at load time (>= 0, finite)", range=(0.0, None),
+              flags=("differentiable", "discontinuous"), opaque=True, recheck=True,
+              textured=True, inf_hint=INF_HINT),
+        Param("normalization", "string", "energy", normalization_doc, choices=normalizations),
+        Param("sampling", "string", "lobe", "``lobe``: importance-sample the cos^p lobe; "
+              "``cosine``: cosine-weighted hemisphere only (to measure what lobe sampling buys)",
+              choices=SAMPLINGS),
+    )
 
 
 class GlossyReflectionModel(BSDFPlugin):
@@ -53,6 +66,14 @@ class GlossyReflectionModel(BSDFPlugin):
     #: the exponent of the half-vector lobe cos^q(theta_h) as wide (small angles, normal
     #: incidence) as this model's lobe of exponent p, per unit p: q = HALF_VECTOR_SCALE p
     HALF_VECTOR_SCALE = 1.0
+    PARAMS = glossy_params(NORMALIZATIONS, "``energy`` or ``classic`` (see above)")
+    SIDES = "one"
+    #: with k_s = 0 the model is Lambert's, and its kernel is lambert's (a constant-zero lobe
+    #: is traced away)
+    TWIN = Twin("diffuse", {"diffuse_reflectance": "reflectance"},
+                when={"specular_reflectance": 0.0})
+    PURE_LOBE = {"diffuse_reflectance": 0.0, "specular_reflectance": 1.0,
+                 "normalization": "energy"}
 
     @classmethod
     def half_vector_exponent(cls, p, eta=None):
@@ -67,16 +88,7 @@ class GlossyReflectionModel(BSDFPlugin):
         return lobes.walter_alpha(cls.half_vector_exponent(p, eta))
 
     def __init__(self, props: mi.Properties):
-        name = self.NAME
-        self.m_kd = props.get_texture("diffuse_reflectance", 0.5)
-        self.m_ks = props.get_texture("specular_reflectance", 0.2)
-        check_texture(name, "diffuse_reflectance", self.m_kd)
-        check_texture(name, "specular_reflectance", self.m_ks)
-        # an opaque float, or a texture (p per texel, as Mitsuba 0.6's phong)
-        self.m_exponent = read_exponent(props, name, 30.0, INF_HINT)
-        self.m_normalization = get_choice(props, name, "normalization", "energy",
-                                          self.NORMALIZATIONS)
-        self.m_sampling = get_choice(props, name, "sampling", "lobe", SAMPLINGS)
+        super().__init__(props)  # k_d, k_s, the exponent (an opaque float or a texture), ...
         self.m_energy = self.m_normalization != "classic"
 
         self.m_has_diffuse = not is_constant_zero(self.m_kd)
@@ -117,19 +129,8 @@ class GlossyReflectionModel(BSDFPlugin):
                 "receives there (kept as given, not rescaled)"
             )
 
-    def traverse(self, callback):
-        callback.put("diffuse_reflectance", self.m_kd, mi.ParamFlags.Differentiable)
-        callback.put("specular_reflectance", self.m_ks, mi.ParamFlags.Differentiable)
-        # as roughplastic's alpha: a lobe width (Differentiable | Discontinuous)
-        callback.put("exponent", self.m_exponent, EXPONENT_FLAGS)
-
     def parameters_changed(self, keys):
-        if not keys or any(k.startswith("exponent") for k in keys):
-            check_exponent(self.NAME, self.m_exponent, INF_HINT)
-            make_exponent_opaque(self.m_exponent)
-        for key, tex in (("diffuse_reflectance", self.m_kd), ("specular_reflectance", self.m_ks)):
-            if not keys or any(k.startswith(key) for k in keys):
-                check_texture(self.NAME, key, tex)
+        super().parameters_changed(keys)  # the declared re-checks
         self._check_energy()
 
     # ------------------------------------------------------- the lobe (model)
@@ -144,7 +145,7 @@ class GlossyReflectionModel(BSDFPlugin):
 
     def _exponent(self, si, active=True):
         """p at the shading point (the opaque float itself where it is constant)."""
-        return exponent_at(self.m_exponent, si, active)
+        return float_at(self.m_exponent, si, active)
 
     def _lobe_norm(self, p):
         """The factor in front of k_s * lobe: (p+A)/(B pi) [* cos_o below] or 1/pi."""
@@ -269,10 +270,3 @@ class GlossyReflectionModel(BSDFPlugin):
         if not self.m_has_diffuse:
             return mi.Spectrum(0.0)
         return self.m_kd.eval(si, active)
-
-    def to_string(self) -> str:
-        return (
-            f"{type(self).__name__}[diffuse_reflectance={self.m_kd}, "
-            f"specular_reflectance={self.m_ks}, exponent={describe_exponent(self.m_exponent)}, "
-            f"normalization={self.m_normalization!r}, sampling={self.m_sampling!r}]"
-        )

@@ -25,35 +25,34 @@ sigma_t = beta under ``volpath`` (the reference scenes glass_absorbing*.xml).
    * - ``int_ior``
      - float or string
      - ``bk7``
-     - interior index of refraction, or a name of Mitsuba's table
-       ("bk7", "water", "diamond", ...); > 0
+     - interior index of refraction, or a name of Mitsuba's table ("bk7", "water",
+       "diamond", ...); > 0
    * - ``int_glass``
      - string
      - (none)
-     - instead of ``int_ior``: a dispersive glass of :data:`mi_local.ior.GLASSES`,
-       each cited there with its reference medium: "n-bk7" (Schott N-BK7, n_d =
-       1.51680 relative to air), "n-sf11" (Schott N-SF11, V_d 25.68),
-       "sf11-classic" (Schott SF11, V_d 25.76), "fused_silica" (Malitson),
-       "diamond" (Peter), all relative to air, and "water" (Daimon &
-       Masumura, absolute); "bk7" and "sf11" are aliases of "n-bk7" and
-       "n-sf11". RGB variants use its index at the d line (587.56 nm)
+     - instead of ``int_ior``: a dispersive glass of :data:`mi_local.ior.GLASSES`, each
+       cited there with its reference medium: "n-bk7" (Schott N-BK7, n_d = 1.51680
+       relative to air), "n-sf11" (Schott N-SF11, V_d 25.68), "sf11-classic" (Schott
+       SF11, V_d 25.76), "fused_silica" (Malitson), "diamond" (Peter), all relative to
+       air, and "water" (Daimon & Masumura, absolute); "bk7" and "sf11" are aliases of
+       "n-bk7" and "n-sf11". RGB variants use its index at the d line (587.56 nm)
    * - ``int_sellmeier``
      - string
      - (none)
-     - instead of ``int_ior``: "B1, B2, B3, C1, C2, C3", n^2 = 1 + sum B_i l^2 /
-       (l^2 - C_i), l in um, C_i >= 0 in um^2, an absolute n (relative to
-       vacuum). RGB variants: its index at 587.56 nm
+     - instead of ``int_ior``: "B1, B2, B3, C1, C2, C3", n^2 = 1 + sum B_i l^2 / (l^2 -
+       C_i), l in um, C_i >= 0 in um^2, an absolute n (relative to vacuum). RGB
+       variants: its index at 587.56 nm
    * - ``int_cauchy``
      - string
      - (none)
-     - instead of ``int_ior``: "A, B", n = A + B / l^2, l in um, B in um^2; n > 0
-       over 360-830 nm, an absolute n. RGB variants: its index at 587.56 nm
+     - instead of ``int_ior``: "A, B", n = A + B / l^2, l in um, B in um^2; n > 0 over
+       360-830 nm, an absolute n. RGB variants: its index at 587.56 nm
    * - ``int_relative_to``
-     - string
+     - string: ``air`` | ``vacuum``
      - ``vacuum``
-     - with ``int_sellmeier`` or ``int_cauchy`` only: the formula's reference
-       medium, "vacuum" (an absolute n) or "air" (n relative to air, as a glass
-       maker's data sheet gives it: made absolute with Mitsuba's air, 1.000277)
+     - with ``int_sellmeier`` or ``int_cauchy`` only: the formula's reference medium,
+       "vacuum" (an absolute n) or "air" (n relative to air, as a glass maker's data
+       sheet gives it: made absolute with Mitsuba's air, 1.000277)
    * - ``ext_ior``
      - float or string
      - ``air``
@@ -61,9 +60,9 @@ sigma_t = beta under ``volpath`` (the reference scenes glass_absorbing*.xml).
    * - ``sigma_a``
      - float, spectrum, unbounded RGB or texture
      - 0
-     - absorption coefficient beta per scene unit; >= 0, inf allowed (opaque:
-       the weight is 0 and the sample is invalid, no NaN). Traversed (the
-       uniform values are opaque: a sweep does not recompile)
+     - absorption coefficient beta per scene unit; >= 0, inf allowed (opaque: the weight
+       is 0 and the sample is invalid, no NaN). Traversed (the uniform values are
+       opaque: a sweep does not recompile)
    * - ``scale``
      - float >= 0
      - 1
@@ -151,12 +150,18 @@ import mitsuba as mi
 
 from mi_local import lobes
 from mi_local.bsdfs._dielectric_common import DielectricInterface, spectrum_of
+from mi_local.descriptor import Twin
 
 _F = mi.BSDFFlags
 
 
 class AbsorbingDielectric(DielectricInterface):
     NAME = "absorbingdielectric"
+    #: with no absorption it is Mitsuba's smooth dielectric
+    TWIN = Twin("dielectric", {"int_ior": "int_ior", "ext_ior": "ext_ior",
+                               "specular_reflectance": "specular_reflectance",
+                               "specular_transmittance": "specular_transmittance"},
+                when={"sigma_a": 0.0})
 
     def __init__(self, props: mi.Properties):
         super().__init__(props)
@@ -263,6 +268,3 @@ class AbsorbingDielectric(DielectricInterface):
 
     def eval_pdf(self, ctx, si, wo, active=True):
         return mi.Spectrum(0.0), mi.Float(0.0)
-
-    def to_string(self) -> str:
-        return f"AbsorbingDielectric[{self._describe()}]"

@@ -34,26 +34,30 @@ direction v_inf (``viewer="infinite"``); cos_h = max(0, h.z).
    * - ``exponent``
      - float >= 0, or texture
      - 30
-     - p; finite (p = inf is refused, use ``conductor``); an opaque float in
-       ``traverse``, or a texture (p per surface point), as for ``phong``
+     - p, the glossiness. Finite: p = inf (a mirror) is refused with a clear error; use
+       ``conductor``. A number is an opaque ``mi.Float`` in ``traverse`` (Differentiable
+       | Discontinuous, as roughplastic's alpha); a texture (as Mitsuba 0.6's phong: for
+       example a one-channel ``bitmap`` with ``raw=true``) gives p per surface point
+       through ``eval_1`` (an RGB texture: its luminance), every texel checked at load
+       time (>= 0, finite)
    * - ``normalization``
-     - string
+     - string: ``energy`` | ``exact`` | ``classic``
      - ``energy``
      - ``energy``, ``exact`` or ``classic``
+   * - ``sampling``
+     - string: ``lobe`` | ``cosine``
+     - ``lobe``
+     - ``lobe``: importance-sample the cos^p lobe; ``cosine``: cosine-weighted
+       hemisphere only (to measure what lobe sampling buys)
    * - ``viewer``
-     - string
+     - string: ``local`` | ``infinite``
      - ``local``
      - ``local``: h from the true wi; ``infinite``: h from ``view_direction``
    * - ``view_direction``
      - vector
      - (0, 0, 1)
-     - world-space direction *toward* the viewer, used only by ``infinite``;
-       normalized at load time, the zero vector is refused
-   * - ``sampling``
-     - string
-     - ``lobe``
-     - ``lobe``: sample h from cos^p(theta_h) and reflect; ``cosine``: cosine
-       hemisphere only
+     - world-space direction *toward* the viewer, used only by ``infinite``; normalized
+       at load time, the zero vector is refused
 
 Every normalization is exact (or nearly) at normal incidence only: at
 oblique incidence the wo lobe of a fixed half-vector lobe covers the solid
@@ -84,30 +88,52 @@ import drjit as dr
 import mitsuba as mi
 
 from mi_local import lobes
-from mi_local.bsdfs._glossy import GlossyReflectionModel
-from mi_local.params import ParameterError, get_choice, scalar
+from mi_local.bsdfs._glossy import GlossyReflectionModel, glossy_params
+from mi_local.descriptor import Param
+from mi_local.params import ParameterError, scalar
 
 VIEWERS = ("local", "infinite")
 
 
+def _read_view(plugin: str, props: mi.Properties):
+    """``view_direction``, normalized: a Vector3f (opaque), refused if not finite or zero."""
+    v = props.get("view_direction", mi.ScalarVector3f(0, 0, 1))
+    v = [float(v[0]), float(v[1]), float(v[2])]
+    norm = math.sqrt(sum(c * c for c in v))
+    if not all(math.isfinite(c) for c in v):
+        raise ParameterError(plugin, "view_direction", f"must be finite (got {v})")
+    if norm == 0.0:
+        raise ParameterError(plugin, "view_direction", "is the zero vector")
+    out = mi.Vector3f(*(c / norm for c in v))
+    dr.make_opaque(out)
+    return out
+
+
+def _check_view(plugin: str, v) -> None:
+    if not scalar(dr.norm(v)) > 0:  # NaN too
+        raise ParameterError(plugin, "view_direction", "is the zero vector")
+
+
 class BlinnPhong(GlossyReflectionModel):
     NAME = "blinnphong"
+    REFERENCE = "blinnphong"
     ENERGY_A = 8.0
     ENERGY_B = 8.0
     NORMALIZATIONS = ("energy", "exact", "classic")
+    PARAMS = glossy_params(NORMALIZATIONS, "``energy``, ``exact`` or ``classic``") + (
+        Param("viewer", "string", "local", "``local``: h from the true wi; ``infinite``: h "
+              "from ``view_direction``", choices=VIEWERS),
+        # traversed (and re-checked) only with viewer="infinite": otherwise it is None
+        Param("view_direction", "point", (0, 0, 1), "world-space direction *toward* the "
+              "viewer, used only by ``infinite``; normalized at load time, the zero vector "
+              "is refused", flags=("nondifferentiable",), recheck=True, custom=True,
+              check=_check_view, type_text="vector", default_text="(0, 0, 1)"),
+    )
 
     def __init__(self, props: mi.Properties):
         super().__init__(props)
-        self.m_viewer = get_choice(props, self.NAME, "viewer", "local", VIEWERS)
-        v = props.get("view_direction", mi.ScalarVector3f(0, 0, 1))
-        v = [float(v[0]), float(v[1]), float(v[2])]
-        norm = math.sqrt(sum(c * c for c in v))
-        if not all(math.isfinite(c) for c in v):
-            raise ParameterError(self.NAME, "view_direction", f"must be finite (got {v})")
-        if norm == 0.0:
-            raise ParameterError(self.NAME, "view_direction", "is the zero vector")
-        self.m_view_direction = mi.Vector3f(*(c / norm for c in v))
-        dr.make_opaque(self.m_view_direction)
+        view = _read_view(self.NAME, props)
+        self.m_view_direction = view if self.m_viewer == "infinite" else None
 
     def _lobe_norm(self, p):
         if self.m_normalization == "exact":
@@ -130,17 +156,9 @@ class BlinnPhong(GlossyReflectionModel):
         h, _ = lobes.sample_cos_pow(sample2, p)
         return lobes.reflect_about(self._view(si), h)
 
-    def traverse(self, callback):
-        super().traverse(callback)
-        if self.m_viewer == "infinite":
-            callback.put("view_direction", self.m_view_direction, mi.ParamFlags.NonDifferentiable)
-
     def parameters_changed(self, keys):
-        super().parameters_changed(keys)
+        super().parameters_changed(keys)  # view_direction's zero-vector check among them
         if self.m_viewer == "infinite":
-            n = dr.norm(self.m_view_direction)
-            if not scalar(n) > 0:  # NaN too
-                raise ParameterError(self.NAME, "view_direction", "is the zero vector")
             # normalized in place: mi.traverse holds this very object, and writes
             # the next update into it
             unit, v = dr.normalize(self.m_view_direction), self.m_view_direction

@@ -43,45 +43,65 @@ some light even where wi is beyond the critical angle); ``pdf`` depends on
      - Type
      - Default
      - Meaning
-   * - ``int_ior``, ``ext_ior``
+   * - ``int_ior``
      - float or string
-     - ``bk7``, ``air``
-     - indices of refraction or names of Mitsuba's table; > 0
-   * - ``int_glass``, ``int_sellmeier``, ``int_cauchy``
+     - ``bk7``
+     - interior index of refraction, or a name of Mitsuba's table ("bk7", "water",
+       "diamond", ...); > 0
+   * - ``int_glass``
      - string
      - (none)
-     - a dispersive interior index instead of ``int_ior`` (exactly one of the
-       four), as in ``absorbingdielectric``: a glass name ("n-bk7" or "bk7",
-       "n-sf11" or "sf11", "sf11-classic", "fused_silica", "diamond", "water"),
-       "B1, B2, B3, C1, C2, C3" (C in um^2) or "A, B" (B in um^2). RGB variants
-       use the index at the d line (587.56 nm). Air-relative data (Schott's,
-       Malitson's, Peter's) are made absolute with Mitsuba's air: with the
-       default ``ext_ior`` "bk7" refracts with eta = 1.51680, Schott's n_d
-       relative to air (see ``absorbingdielectric``)
-   * - ``int_relative_to``
+     - instead of ``int_ior``: a dispersive glass of :data:`mi_local.ior.GLASSES`, each
+       cited there with its reference medium: "n-bk7" (Schott N-BK7, n_d = 1.51680
+       relative to air), "n-sf11" (Schott N-SF11, V_d 25.68), "sf11-classic" (Schott
+       SF11, V_d 25.76), "fused_silica" (Malitson), "diamond" (Peter), all relative to
+       air, and "water" (Daimon & Masumura, absolute); "bk7" and "sf11" are aliases of
+       "n-bk7" and "n-sf11". RGB variants use its index at the d line (587.56 nm)
+   * - ``int_sellmeier``
      - string
+     - (none)
+     - instead of ``int_ior``: "B1, B2, B3, C1, C2, C3", n^2 = 1 + sum B_i l^2 / (l^2 -
+       C_i), l in um, C_i >= 0 in um^2, an absolute n (relative to vacuum). RGB
+       variants: its index at 587.56 nm
+   * - ``int_cauchy``
+     - string
+     - (none)
+     - instead of ``int_ior``: "A, B", n = A + B / l^2, l in um, B in um^2; n > 0 over
+       360-830 nm, an absolute n. RGB variants: its index at 587.56 nm
+   * - ``int_relative_to``
+     - string: ``air`` | ``vacuum``
      - ``vacuum``
-     - a user formula's reference medium, "vacuum" or "air" (as in
-       ``absorbingdielectric``)
+     - with ``int_sellmeier`` or ``int_cauchy`` only: the formula's reference medium,
+       "vacuum" (an absolute n) or "air" (n relative to air, as a glass maker's data
+       sheet gives it: made absolute with Mitsuba's air, 1.000277)
+   * - ``ext_ior``
+     - float or string
+     - ``air``
+     - exterior index of refraction (as ``int_ior``; constant over wavelength)
    * - ``sigma_a``
      - float, spectrum, unbounded RGB or texture
      - 0
-     - interior absorption per unit length (see ``absorbingdielectric``)
+     - absorption coefficient beta per scene unit; >= 0, inf allowed (opaque: the weight
+       is 0 and the sample is invalid, no NaN). Traversed (the uniform values are
+       opaque: a sweep does not recompile)
    * - ``scale``
      - float >= 0
      - 1
-     - multiplies ``sigma_a``
-   * - ``specular_reflectance``, ``specular_transmittance``
+     - multiplies ``sigma_a``; traversed, opaque
+   * - ``specular_reflectance``
      - texture or spectrum
      - 1 (absent)
-     - factors on the reflected / transmitted lobe, as in ``dielectric``
+     - as in ``dielectric``: a factor on the reflected light (not physical)
+   * - ``specular_transmittance``
+     - texture or spectrum
+     - 1 (absent)
+     - as in ``dielectric``: a factor on the transmitted light
    * - ``exponent``
      - float >= 0, or texture
      - 100
-     - p, the glossiness of both lobes. Finite: p = inf (the smooth
-       dielectric) is refused; use ``absorbingdielectric`` or ``dielectric``.
-       Traversed as an opaque value (a sweep does not recompile); a texture
-       gives p per surface point, as for ``phong``
+     - p of both lobes; finite (p = inf is refused: use ``absorbingdielectric``); an
+       opaque float in ``traverse``, or a texture (p per surface point, ``eval_1``,
+       every texel checked at load time)
 
 Dispersion (spectral variants, a dispersive interior index): eta(lambda) =
 eta n(lambda) / n_d per wavelength. A glossy lobe need not collapse to one
@@ -132,15 +152,13 @@ import mitsuba as mi
 import numpy as np
 
 from mi_local import lobes
-from mi_local.bsdfs._dielectric_common import DielectricInterface, spectrum_of
-from mi_local.params import (
-    EXPONENT_FLAGS,
-    check_exponent,
-    describe_exponent,
-    exponent_at,
-    make_exponent_opaque,
-    read_exponent,
+from mi_local.bsdfs._dielectric_common import (
+    DIELECTRIC_PARAMS,
+    DielectricInterface,
+    spectrum_of,
 )
+from mi_local.descriptor import Param, Twin
+from mi_local.params import float_at
 
 _F = mi.BSDFFlags
 
@@ -157,6 +175,19 @@ def _density(axis, w, p):
 
 class GlossyDielectric(DielectricInterface):
     NAME = "glossydielectric"
+    PARAMS = DIELECTRIC_PARAMS + (
+        # as roughdielectric's alpha: a lobe width (Differentiable | Discontinuous)
+        Param("exponent", "float", 100.0, "p of both lobes; finite (p = inf is refused: use "
+              "``absorbingdielectric``); an opaque float in ``traverse``, or a texture (p per "
+              "surface point, ``eval_1``, every texel checked at load time)",
+              range=(0.0, None), flags=("differentiable", "discontinuous"), opaque=True,
+              recheck=True, textured=True, inf_hint=INF_HINT),
+    )
+    #: the exponent maps onto roughdielectric's alpha through walter_alpha(p, eta)
+    TWIN = Twin("roughdielectric", {"int_ior": "int_ior", "ext_ior": "ext_ior"},
+                extra={"distribution": "beckmann"})
+    REFERENCE = "glossydielectric"
+    PURE_LOBE = {}
 
     @staticmethod
     def crossing_scales(eta) -> tuple:
@@ -179,26 +210,12 @@ class GlossyDielectric(DielectricInterface):
         return lobes.walter_alpha(cls.half_vector_exponent(p, eta))
 
     def __init__(self, props: mi.Properties):
-        super().__init__(props)
-        name = self.NAME
-        # an opaque float, or a texture (p per texel)
-        self.m_exponent = read_exponent(props, name, 100.0, INF_HINT)
+        super().__init__(props)  # the exponent among them: an opaque float, or a texture
         self.m_components = [
             _F.GlossyReflection | _F.FrontSide | _F.BackSide,
             _F.GlossyTransmission | _F.FrontSide | _F.BackSide | _F.NonSymmetric,
         ]
         self.m_flags = self.m_components[0] | self.m_components[1]
-
-    def traverse(self, callback):
-        super().traverse(callback)
-        # as roughdielectric's alpha: a lobe width (Differentiable | Discontinuous)
-        callback.put("exponent", self.m_exponent, EXPONENT_FLAGS)
-
-    def parameters_changed(self, keys):
-        super().parameters_changed(keys)
-        if not keys or any(k.startswith("exponent") for k in keys):
-            check_exponent(self.NAME, self.m_exponent, INF_HINT)
-            make_exponent_opaque(self.m_exponent)
 
     # ------------------------------------------------------------- helpers
 
@@ -234,7 +251,7 @@ class GlossyDielectric(DielectricInterface):
 
     def _eval_pdf_impl(self, ctx, si, wo, active, atten, eta):
         has_r, has_t = self._enabled(ctx)
-        wi, p = si.wi, exponent_at(self.m_exponent, si, active)
+        wi, p = si.wi, float_at(self.m_exponent, si, active)
         # non-finite directions give 0 (stability table: "NaN / inf direction at eval")
         active = active & lobes.finite_direction(wi) & lobes.finite_direction(wo)
         cos_i = mi.Frame3f.cos_theta(si.wi)
@@ -293,7 +310,7 @@ class GlossyDielectric(DielectricInterface):
         if not (has_r or has_t):
             return bs, mi.Spectrum(0.0)
         active = mi.Bool(active)
-        wi, p = si.wi, exponent_at(self.m_exponent, si, active)
+        wi, p = si.wi, float_at(self.m_exponent, si, active)
         cos_i = mi.Frame3f.cos_theta(wi)
         eta = self.m_eta
         if self.m_dispersion is not None:
@@ -351,6 +368,3 @@ class GlossyDielectric(DielectricInterface):
             return mi.Spectrum(0.0), mi.Float(0.0)
         active = mi.Bool(active)
         return self._eval_pdf_all(ctx, si, wo, active, self._attenuation(si, active))
-
-    def to_string(self) -> str:
-        return f"GlossyDielectric[{self._describe()}, exponent={describe_exponent(self.m_exponent)}]"

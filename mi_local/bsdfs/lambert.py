@@ -33,16 +33,22 @@ import drjit as dr
 import mitsuba as mi
 
 from mi_local import lobes
-from mi_local.params import check_texture
+from mi_local.descriptor import Param, Twin
 from mi_local.plugin import BSDFPlugin
 
 
 class Lambert(BSDFPlugin):
     NAME = "lambert"
+    PARAMS = (
+        Param("reflectance", "texture", 0.5, "k_d, the diffuse albedo (in [0, 1] for a "
+              "physical surface)", range=(0.0, None), flags=("differentiable",), recheck=True),
+    )
+    SIDES = "one"
+    TWIN = Twin("diffuse", {"reflectance": "reflectance"})
+    REFERENCE = "lambert"
 
     def __init__(self, props: mi.Properties):
-        self.m_reflectance = props.get_texture("reflectance", 0.5)
-        check_texture(self.NAME, "reflectance", self.m_reflectance)
+        super().__init__(props)
         self.m_flags = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
         self.m_components = [self.m_flags]
 
@@ -85,12 +91,3 @@ class Lambert(BSDFPlugin):
 
     def eval_diffuse_reflectance(self, si, active=True):
         return self.m_reflectance.eval(si, active)
-
-    def traverse(self, callback):
-        callback.put("reflectance", self.m_reflectance, mi.ParamFlags.Differentiable)
-
-    def parameters_changed(self, keys):
-        pass
-
-    def to_string(self) -> str:
-        return f"Lambert[reflectance={self.m_reflectance}]"

@@ -38,21 +38,21 @@ Two normalizations:
    * - ``exponent``
      - float >= 0, or texture
      - 30
-     - p, the glossiness. Finite: p = inf (a mirror) is refused with a clear
-       error; use ``conductor``. A number is an opaque ``mi.Float`` in
-       ``traverse`` (Differentiable | Discontinuous, as roughplastic's alpha); a
-       texture (as Mitsuba 0.6's phong: for example a one-channel ``bitmap``
-       with ``raw=true``) gives p per surface point through ``eval_1`` (an RGB
-       texture: its luminance), every texel checked at load time (>= 0, finite)
+     - p, the glossiness. Finite: p = inf (a mirror) is refused with a clear error; use
+       ``conductor``. A number is an opaque ``mi.Float`` in ``traverse`` (Differentiable
+       | Discontinuous, as roughplastic's alpha); a texture (as Mitsuba 0.6's phong: for
+       example a one-channel ``bitmap`` with ``raw=true``) gives p per surface point
+       through ``eval_1`` (an RGB texture: its luminance), every texel checked at load
+       time (>= 0, finite)
    * - ``normalization``
-     - string
+     - string: ``energy`` | ``classic``
      - ``energy``
      - ``energy`` or ``classic`` (see above)
    * - ``sampling``
-     - string
+     - string: ``lobe`` | ``cosine``
      - ``lobe``
-     - ``lobe``: importance-sample the cos^p lobe around r; ``cosine``:
-       cosine-weighted hemisphere only (to measure what lobe sampling buys)
+     - ``lobe``: importance-sample the cos^p lobe; ``cosine``: cosine-weighted
+       hemisphere only (to measure what lobe sampling buys)
 
 Roughness mapping (``Phong.walter_alpha``): the lobe is around the mirror
 direction, so its half-vector equivalent is cos^(4p)(theta_h) (at normal
@@ -81,6 +81,7 @@ from mi_local.bsdfs._glossy import GlossyReflectionModel
 
 class Phong(GlossyReflectionModel):
     NAME = "phong"
+    REFERENCE = "phong"
     ENERGY_A = 2.0
     ENERGY_B = 2.0
     #: at normal incidence the angle to the mirror direction is twice theta_h:

@@ -29,13 +29,12 @@ import drjit as dr
 import mitsuba as mi
 
 from mi_local.attenuation import attenuation
+from mi_local.descriptor import Param
 from mi_local.params import (
     ParameterError,
     check_float,
     check_texture,
-    get_float,
     get_floats,
-    opaque,
     scalar,
     varies_over_surface,
 )
@@ -67,6 +66,33 @@ def check_range(plugin: str, value: float) -> float:
 def point_components(value) -> list[float]:
     """The three Python floats of a point or vector, in every variant."""
     return [scalar(value[i]) for i in range(3)]
+
+
+def _check_intensity(plugin: str, texture: mi.Texture) -> None:
+    if varies_over_surface(texture):  # a mesh_attribute as well: no surface here
+        raise ParameterError(plugin, "intensity", "cannot be spatially varying")
+    # NaN / inf refused naming the parameter (stability table: "intensity=nan refused")
+    check_texture(plugin, "intensity", texture)
+
+
+INTENSITY = Param("intensity", "spectrum", 1.0, "radiant intensity (W/sr); not spatially "
+                  "varying. Exposed, differentiable.", flags=("differentiable",), recheck=True,
+                  custom=True, check=_check_intensity)
+#: the Direct3D distance factor of both lights
+ATTENUATION_PARAMS = (
+    Param("attenuation", "point", DEFAULT_ATTENUATION, "k0, k1, k2 >= 0, not all zero. "
+          "Exposed as an opaque 3-vector (differentiable).", flags=("differentiable",),
+          opaque=True, recheck=True, custom=True,
+          check=lambda plugin, k: check_attenuation(plugin, point_components(k)),
+          type_text="three floats", default_text=f'"{DEFAULT_ATTENUATION}"'),
+    # the range cuts the light off: a moving edge in the image, whose derivative
+    # no Mitsuba integrator samples (AD sees 0 for it; see the README, Gradients)
+    Param("range", "float", math.inf, "beyond this distance the light contributes nothing. "
+          "Exposed (opaque; Differentiable | Discontinuous, but no integrator samples the "
+          "moving cut: AD raises that the image does not depend on it).", range=(0.0, None),
+          strict=True, allow_inf=True, flags=("differentiable", "discontinuous"), opaque=True,
+          recheck=True),
+)
 
 
 # --------------------------------------------------------------------------
@@ -109,33 +135,22 @@ class D3DLight(EmitterPlugin):
     """Base of the two Direct3D lights (see the module docstring for its contract)."""
 
     def _init_light(self, props: mi.Properties) -> None:
-        """Read ``intensity``, ``attenuation`` and ``range``; declare a delta-position light."""
+        """Read ``intensity`` and ``attenuation`` (``range`` is read as declared);
+        declare a delta-position light."""
         name = self.NAME
         self.m_intensity = props.get_emissive_texture("intensity", 1.0)
-        if varies_over_surface(self.m_intensity):  # a mesh_attribute as well: no surface here
-            raise ParameterError(name, "intensity", "cannot be spatially varying")
-        # NaN / inf refused naming the parameter (stability table: "intensity=nan refused")
-        check_texture(name, "intensity", self.m_intensity)
+        INTENSITY.validate(name, self.m_intensity)
         k = check_attenuation(name, get_floats(props, name, "attenuation", DEFAULT_ATTENUATION, 3))
-        light_range = check_range(name, get_float(props, name, "range", math.inf, allow_inf=True))
         self.m_attenuation = mi.Vector3f(*k)
-        self.m_range = opaque(light_range)
         dr.make_opaque(self.m_attenuation)
         self.m_flags = mi.EmitterFlags.DeltaPosition
         self.m_needs_sample_3 = False
 
-    def _traverse_light(self, callback) -> None:
-        callback.put("intensity", self.m_intensity, mi.ParamFlags.Differentiable)
-        callback.put("attenuation", self.m_attenuation, mi.ParamFlags.Differentiable)
-        # the range cuts the light off: a moving edge in the image, whose derivative
-        # no Mitsuba integrator samples (AD sees 0 for it; see the README, Gradients)
-        callback.put("range", self.m_range,
-                     mi.ParamFlags.Differentiable | mi.ParamFlags.Discontinuous)
-
-    def _light_changed(self) -> None:
-        check_attenuation(self.NAME, point_components(self.m_attenuation))
-        check_range(self.NAME, scalar(self.m_range))
-        dr.make_opaque(self.m_attenuation, self.m_range)
+    @classmethod
+    def example(cls) -> dict:
+        """At (0, 0, 3), shining at the origin (a test's surface points are around it)."""
+        return {"type": cls.NAME,
+                "to_world": mi.ScalarTransform4f().look_at([0, 0, 3], [0, 0, 0], [0, 1, 0])}
 
     def _attenuation(self, dist2):
         return attenuation(dist2, self.m_attenuation, self.m_range)
@@ -146,11 +161,6 @@ class D3DLight(EmitterPlugin):
     def _emitted_wavelengths(self, sample1, active):
         """(wavelengths, intensity at them / their pdf) of an emitted ray (``sample_ray``)."""
         return sample_wavelengths(self.m_intensity, dr.zeros(mi.SurfaceInteraction3f), sample1, active)
-
-    def _light_string(self) -> str:
-        k = ", ".join(f"{c:g}" for c in point_components(self.m_attenuation))
-        return (f"position={self.m_position_scalar}, intensity={self.m_intensity}, "
-                f"attenuation=({k}), range={scalar(self.m_range):g}")
 
     # ------------------------------------------------------- the model's hooks
 

@@ -20,8 +20,8 @@ default attenuation (0, 0, 1) and no range this is the built-in ``point``
    * - ``position``
      - point
      - (0, 0, 0)
-     - the light's position; use either ``position`` or ``to_world``, not both.
-       Exposed (opaque).
+     - the light's position; use either ``position`` or ``to_world``, not both. Exposed
+       (opaque).
    * - ``to_world``
      - transform
      - identity
@@ -29,14 +29,13 @@ default attenuation (0, 0, 1) and no range this is the built-in ``point``
    * - ``attenuation``
      - three floats
      - "0, 0, 1"
-     - k0, k1, k2 >= 0, not all zero. Exposed as an opaque 3-vector
-       (differentiable).
+     - k0, k1, k2 >= 0, not all zero. Exposed as an opaque 3-vector (differentiable).
    * - ``range``
      - float > 0
      - inf
      - beyond this distance the light contributes nothing. Exposed (opaque;
-       Differentiable | Discontinuous, but no integrator samples the moving cut:
-       AD raises that the image does not depend on it).
+       Differentiable | Discontinuous, but no integrator samples the moving cut: AD
+       raises that the image does not depend on it).
 
 Works under ``path``, ``direct``, ``volpath``, ``ptracer``, ``prb`` and ``whitted``.
 ``sample_ray`` (used by light tracers such as ``ptracer``) emits the light's
@@ -62,7 +61,8 @@ import drjit as dr
 import mitsuba as mi
 
 from mi_local.attenuation import finite_value, to_light
-from mi_local.emitters._d3dlight import D3DLight, point_components
+from mi_local.descriptor import Param, Twin
+from mi_local.emitters._d3dlight import ATTENUATION_PARAMS, INTENSITY, D3DLight, point_components
 from mi_local.params import ParameterError, check_float
 
 
@@ -80,32 +80,41 @@ def read_position(props: mi.Properties, name: str, world_transform) -> list[floa
             raise ParameterError(name, "position", f"must be a point (got {raw!r})") from None
     else:
         p = point_components(world_transform.translation())
-    for v in p:
-        check_float(name, "position", v)
+    _check_position(name, p)
     return p
+
+
+def _check_position(plugin: str, p) -> None:
+    for v in point_components(p) if not isinstance(p, list) else p:
+        check_float(plugin, "position", v)
 
 
 class D3DPoint(D3DLight):
     NAME = "d3dpoint"
+    PARAMS = (
+        INTENSITY,
+        Param("position", "point", (0, 0, 0), "the light's position; use either ``position`` "
+              "or ``to_world``, not both. Exposed (opaque).", flags=("nondifferentiable",),
+              recheck=True, custom=True, check=_check_position, default_text="(0, 0, 0)"),
+        Param("to_world", "transform", None, "the light sits at ``to_world``'s translation",
+              custom=True, default_text="identity"),
+        *ATTENUATION_PARAMS,
+    )
+    #: with attenuation "0, 0, 1" (the inverse-square law) and no range it is Mitsuba's point
+    TWIN = Twin("point", {"position": "position", "intensity": "intensity"},
+                when={"attenuation": "0, 0, 1"})
 
     def __init__(self, props: mi.Properties):
         self.m_position_scalar = read_position(props, self.NAME, self.world_transform())
         self.m_position = mi.Point3f(*self.m_position_scalar)
         dr.make_opaque(self.m_position)
+        super().__init__(props)  # range
         self._init_light(props)
 
-    # ----------------------------------------------------------- parameters
-
-    def traverse(self, callback):
-        callback.put("position", self.m_position, mi.ParamFlags.NonDifferentiable)
-        self._traverse_light(callback)
-
     def parameters_changed(self, keys):
+        super().parameters_changed(keys)  # the declared re-checks (position among them)
         self.m_position_scalar = point_components(self.m_position)
-        for v in self.m_position_scalar:
-            check_float(self.NAME, "position", v)
         dr.make_opaque(self.m_position)
-        self._light_changed()
 
     # ------------------------------------------------------------ the light
 
@@ -123,6 +132,3 @@ class D3DPoint(D3DLight):
         d = mi.warp.square_to_uniform_sphere(sample3)  # the direction sample, as in `point`
         ray = mi.Ray3f(self.m_position, d, time, wavelengths)
         return ray, dr.select(active, weight * (4.0 * dr.pi), 0.0)
-
-    def to_string(self) -> str:
-        return f"D3DPoint[{self._light_string()}]"

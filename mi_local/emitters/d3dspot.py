@@ -31,8 +31,8 @@ inside the inner cone and outside the outer one.
    * - ``to_world``
      - transform
      - identity
-     - position and orientation (a ``look_at`` as for ``spot``: the light shines
-       along local +z). Exposed.
+     - position and orientation (a ``look_at`` as for ``spot``: the light shines along
+       local +z). Exposed.
    * - ``theta``
      - float in (0, 180)
      - 30
@@ -41,9 +41,9 @@ inside the inner cone and outside the outer one.
    * - ``phi``
      - float in (0, 180), >= theta
      - 40
-     - the outer cone's full angle in degrees (the defaults are those of
-       ``spot``: beam_width 15, cutoff_angle 20). Exposed (opaque; Differentiable
-       | Discontinuous).
+     - the outer cone's full angle in degrees (the defaults are those of ``spot``:
+       beam_width 15, cutoff_angle 20). Exposed (opaque; Differentiable |
+       Discontinuous).
    * - ``falloff``
      - float >= 0
      - 1
@@ -51,14 +51,13 @@ inside the inner cone and outside the outer one.
    * - ``attenuation``
      - three floats
      - "0, 0, 1"
-     - k0, k1, k2 >= 0, not all zero. Exposed as an opaque 3-vector
-       (differentiable).
+     - k0, k1, k2 >= 0, not all zero. Exposed as an opaque 3-vector (differentiable).
    * - ``range``
      - float > 0
      - inf
      - beyond this distance the light contributes nothing. Exposed (opaque;
-       Differentiable | Discontinuous, but no integrator samples the moving cut:
-       AD raises that the image does not depend on it).
+       Differentiable | Discontinuous, but no integrator samples the moving cut: AD
+       raises that the image does not depend on it).
 
 Works under ``path``, ``direct``, ``volpath``, ``ptracer``, ``prb`` and ``whitted``.
 ``sample_ray`` samples the outer cone uniformly and weights by the spot factor
@@ -84,8 +83,9 @@ import drjit as dr
 import mitsuba as mi
 
 from mi_local.attenuation import cone_cosines, finite_value, spot_factor, to_light
-from mi_local.emitters._d3dlight import D3DLight, point_components
-from mi_local.params import ParameterError, check_float, get_float, opaque, scalar
+from mi_local.descriptor import Param
+from mi_local.emitters._d3dlight import ATTENUATION_PARAMS, INTENSITY, D3DLight, point_components
+from mi_local.params import ParameterError, check_float, opaque, scalar
 
 
 def check_cone(plugin: str, theta: float, phi: float, falloff: float) -> None:
@@ -112,17 +112,36 @@ def _with_grad_of(value, other):
     return value
 
 
+_CONE = ("differentiable", "discontinuous")
+
+
 class D3DSpot(D3DLight):
     NAME = "d3dspot"
+    PARAMS = (
+        Param("intensity", "spectrum", 1.0, "radiant intensity (W/sr) on the axis; not "
+              "spatially varying. Exposed, differentiable.", flags=INTENSITY.flags,
+              recheck=True, custom=True, check=INTENSITY.check),
+        Param("to_world", "transform", None, "position and orientation (a ``look_at`` as for "
+              "``spot``: the light shines along local +z). Exposed.",
+              flags=("nondifferentiable",), custom=True, default_text="identity"),
+        # spot.cpp marks its angles Differentiable; they also move the cone's edge
+        # (a hard one where theta == phi or falloff == 0), hence Discontinuous;
+        # checked together, in _update
+        Param("theta", "float", 30.0, "the inner cone's full angle in degrees. Exposed "
+              "(opaque; Differentiable | Discontinuous: it moves the inner edge).",
+              flags=_CONE, opaque=True, type_text="float in (0, 180)"),
+        Param("phi", "float", 40.0, "the outer cone's full angle in degrees (the defaults are "
+              "those of ``spot``: beam_width 15, cutoff_angle 20). Exposed (opaque; "
+              "Differentiable | Discontinuous).", flags=_CONE, opaque=True,
+              type_text="float in (0, 180), >= theta"),
+        Param("falloff", "float", 1.0, "the exponent of the transition. Exposed (opaque, "
+              "differentiable).", range=(0.0, None), flags=("differentiable",), opaque=True),
+        *ATTENUATION_PARAMS,
+    )
 
     def __init__(self, props: mi.Properties):
-        name = self.NAME
+        super().__init__(props)  # theta, phi, falloff, range
         self._init_light(props)
-        theta = get_float(props, name, "theta", 30.0)
-        phi = get_float(props, name, "phi", 40.0)
-        falloff = get_float(props, name, "falloff", 1.0, minimum=0.0)
-        check_cone(name, theta, phi, falloff)
-        self.m_theta, self.m_phi, self.m_falloff = opaque(theta), opaque(phi), opaque(falloff)
         self.m_to_world = mi.Transform4f(self.world_transform())
         self._update()
 
@@ -138,21 +157,9 @@ class D3DSpot(D3DLight):
         self.m_position_scalar = point_components(self.m_to_world.translation())
         dr.make_opaque(self.m_theta, self.m_phi, self.m_falloff, self.m_to_world, self.m_to_local)
 
-    # ----------------------------------------------------------- parameters
-
-    def traverse(self, callback):
-        callback.put("to_world", self.m_to_world, mi.ParamFlags.NonDifferentiable)
-        # spot.cpp marks its angles Differentiable; they also move the cone's edge
-        # (a hard one where theta == phi or falloff == 0), hence Discontinuous
-        cone = mi.ParamFlags.Differentiable | mi.ParamFlags.Discontinuous
-        callback.put("theta", self.m_theta, cone)
-        callback.put("phi", self.m_phi, cone)
-        callback.put("falloff", self.m_falloff, mi.ParamFlags.Differentiable)
-        self._traverse_light(callback)
-
     def parameters_changed(self, keys):
-        self._update()
-        self._light_changed()
+        super().parameters_changed(keys)  # intensity, attenuation, range
+        self._update()  # the cone (theta, phi, falloff) and the frame
 
     # ------------------------------------------------------------ the light
 
@@ -185,9 +192,3 @@ class D3DSpot(D3DLight):
         ray = mi.Ray3f(origin, dr.normalize(self.m_to_world @ local_dir), time, wavelengths)
         weight = weight * (self._spot(local_dir) / pdf)
         return ray, dr.select(active & (pdf > 0), weight, 0.0)
-
-    def to_string(self) -> str:
-        return (
-            f"D3DSpot[{self._light_string()}, theta={scalar(self.m_theta):g}, "
-            f"phi={scalar(self.m_phi):g}, falloff={scalar(self.m_falloff):g}]"
-        )

@@ -113,19 +113,19 @@ Emission and the delta recursion always use the hit itself.
      - 0
      - L_a, the ambient radiance. Exposed (``ambient.value``, differentiable).
    * - ``shadows``
-     - boolean
+     - bool
      - true
      - send shadow rays toward the emitters
    * - ``shading``
-     - string
+     - string: ``phong`` | ``gouraud`` | ``flat``
      - ``phong``
      - ``phong``, ``gouraud`` or ``flat`` (see above)
    * - ``max_depth``
      - integer >= -1
      - 8
-     - longest path, counted as in ``path``: 1 shows only emitters, 2 adds the
-       local lighting at the first hit, each delta bounce adds one; -1 is no
-       limit (Russian roulette ends the paths)
+     - longest path, counted as in ``path``: 1 shows only emitters, 2 adds the local
+       lighting at the first hit, each delta bounce adds one; -1 is no limit (Russian
+       roulette ends the paths)
    * - ``rr_depth``
      - integer >= 1
      - 5
@@ -133,10 +133,10 @@ Emission and the delta recursion always use the hit itself.
    * - ``vertex_samples``
      - integer >= 1
      - 64
-     - light samples per vertex (face) in the pass of flat and Gouraud shading,
-       where a light is not a delta light (area, environment)
+     - light samples per vertex (face) in the pass of flat and Gouraud shading, where a
+       light is not a delta light (area, environment)
    * - ``hide_emitters``
-     - boolean
+     - bool
      - false
      - hide directly visible emitters (as in ``path``)
 
@@ -159,6 +159,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from mi_local.descriptor import Param
 from mi_local.integrators import _whitted_shading as shading_table
 from mi_local.integrators._whitted_shading import face_averaged_normals
 from mi_local.integrators._whitted_shading import is_scalar as _is_scalar
@@ -166,7 +167,6 @@ from mi_local.lobes import logical_not
 from mi_local.params import (
     ParameterError,
     check_texture,
-    get_choice,
     is_constant_zero,
     varies_over_surface,
     warn,
@@ -178,17 +178,6 @@ __all__ = ["SHADINGS", "Whitted", "face_averaged_normals", "russian_roulette"]
 SHADINGS = ("phong", "gouraud", "flat")
 _UNLIMITED = 2**31 - 1
 _RR_MAX = 0.95  # path.cpp's cap on the survival probability
-
-
-def _get_int(props, name: str, default: int, minimum: int) -> int:
-    raw = props.get(name, default)
-    try:
-        value = int(raw)
-    except (TypeError, ValueError):
-        raise ParameterError("whitted", name, f"must be an integer (got {raw!r})") from None
-    if value < minimum:
-        raise ParameterError("whitted", name, f"must be >= {minimum} (got {value})")
-    return value
 
 
 def russian_roulette(beta: mi.Spectrum, eta: mi.Float, depth: mi.UInt32, rr_depth: int,
@@ -223,8 +212,33 @@ class Prepared(NamedTuple):
     colours: object = None
 
 
+def _check_ambient(plugin: str, texture: mi.Texture) -> None:
+    if varies_over_surface(texture):
+        raise ParameterError(plugin, "ambient", "must be a spectrum, not a spatial texture")
+    # NaN / inf refused naming the parameter (stability table: "ambient=nan refused")
+    check_texture(plugin, "ambient", texture)
+
+
 class Whitted(IntegratorPlugin):
     NAME = "whitted"
+    PARAMS = (
+        Param("ambient", "spectrum", 0.0, "L_a, the ambient radiance. Exposed "
+              "(``ambient.value``, differentiable).", flags=("differentiable",), recheck=True,
+              custom=True, check=_check_ambient),
+        Param("shadows", "bool", True, "send shadow rays toward the emitters"),
+        Param("shading", "string", "phong", "``phong``, ``gouraud`` or ``flat`` (see above)",
+              choices=SHADINGS),
+        Param("max_depth", "integer", 8, "longest path, counted as in ``path``: 1 shows only "
+              "emitters, 2 adds the local lighting at the first hit, each delta bounce adds "
+              "one; -1 is no limit (Russian roulette ends the paths)", range=(-1, None)),
+        Param("rr_depth", "integer", 5, "the depth from which Russian roulette may end a "
+              "delta path", range=(1, None)),
+        Param("vertex_samples", "integer", 64, "light samples per vertex (face) in the pass of "
+              "flat and Gouraud shading, where a light is not a delta light (area, "
+              "environment)", range=(1, None)),
+        Param("hide_emitters", "bool", False, "hide directly visible emitters (as in ``path``)",
+              custom=True),  # read by mi.SamplingIntegrator
+    )
 
     def __init__(self, props: mi.Properties):
         try:
@@ -235,15 +249,8 @@ class Whitted(IntegratorPlugin):
             self.m_ambient = props.get_unbounded_texture("ambient", 0.0)
             if not is_constant_zero(self.m_ambient):
                 raise
-        if varies_over_surface(self.m_ambient):
-            raise ParameterError(self.NAME, "ambient", "must be a spectrum, not a spatial texture")
-        # NaN / inf refused naming the parameter (stability table: "ambient=nan refused")
-        check_texture(self.NAME, "ambient", self.m_ambient)
-        self.m_shadows = bool(props.get("shadows", True))
-        self.m_shading = get_choice(props, self.NAME, "shading", "phong", SHADINGS)
-        self.m_max_depth = _get_int(props, "max_depth", 8, -1)
-        self.m_rr_depth = _get_int(props, "rr_depth", 5, 1)
-        self.m_vertex_samples = _get_int(props, "vertex_samples", 64, 1)
+        _check_ambient(self.NAME, self.m_ambient)
+        super().__init__(props)  # shadows, shading and the depths
         #: wall time of the last per-vertex (per-face) lighting pass, reported apart
         self.vertex_pass_seconds = 0.0
         self.m_warned = False
@@ -251,23 +258,8 @@ class Whitted(IntegratorPlugin):
         self.m_table_cache = None  # (key, MeshTable, the buffers the key names)
         self.m_pass_sampler = None  # the lighting pass's own sampler
 
-    # ----------------------------------------------------------- parameters
-
-    def traverse(self, callback):
-        callback.put("ambient", self.m_ambient, mi.ParamFlags.Differentiable)
-
-    def parameters_changed(self, keys):
-        pass
-
     def aov_names(self):
         return []
-
-    def to_string(self) -> str:
-        return (
-            f"Whitted[ambient={self.m_ambient}, shadows={self.m_shadows}, "
-            f"shading={self.m_shading!r}, max_depth={self.m_max_depth}, "
-            f"rr_depth={self.m_rr_depth}, vertex_samples={self.m_vertex_samples}]"
-        )
 
     # ---------------------------------------------------------- preparation
 

@@ -1,0 +1,202 @@
+"""The plugin descriptors (``PARAMS`` and the traits, mi_local/descriptor.py) against what
+the plugins do and what the documentation says, for every registered plugin.
+
+* each module docstring's parameter table is the one its ``PARAMS`` generate;
+* each README row of the plugin table is the generated row (a plugin the README
+  does not list yet is reported with the command that prints its row, not failed);
+* ``traverse`` puts exactly the declared parameters with the declared flags;
+* every declared re-check refuses NaN (and a negative value where the range
+  starts at 0) set through ``params.update()``, naming the parameter;
+* ``to_string`` names every parameter a plugin holds.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import re
+import warnings
+from pathlib import Path
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+
+import mi_local
+from mi_local.descriptor import markdown_row, params_of, rst_table
+from mi_local.params import ParameterError
+from mi_local.registry import plugin_classes
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+CLASSES = plugin_classes()
+BY_NAME = {cls.NAME: cls for cls in CLASSES}
+VARIANTS = ["scalar_rgb", "llvm_ad_rgb", "llvm_ad_spectral"]
+
+
+def by_plugin(kinds=("bsdf", "emitter", "integrator")):
+    return pytest.mark.parametrize("cls", [pytest.param(c, id=c.NAME) for c in CLASSES
+                                           if c.KIND in kinds])
+
+
+@pytest.fixture(params=VARIANTS)
+def variant(request):
+    mi_local.register(request.param)
+    yield request.param
+    mi_local.register("llvm_ad_rgb")
+
+
+@by_plugin()
+def test_docstring_table_is_generated_from_params(cls):
+    doc = importlib.import_module(cls.__module__).__doc__
+    table = rst_table(cls)
+    assert table in doc, (
+        f"{cls.__module__}'s parameter table differs from its PARAMS; print the table with "
+        f"`python -m mi_local.registry --rst {cls.NAME}` and paste it into the docstring")
+
+
+def _readme_rows() -> dict[str, str]:
+    text = README.read_text()
+    header = text.index("| XML name | kind | parameters (defaults) | traits | file |")
+    rows = {}
+    for line in text[header:].split("\n")[2:]:
+        if not line.startswith("| `"):
+            break
+        rows[re.match(r"\| `([^`]+)`", line).group(1)] = line
+    return rows
+
+
+def test_readme_plugin_rows_are_the_generated_ones():
+    """A stale row fails; a plugin not listed yet is reported (how to add it), not failed."""
+    rows = _readme_rows()
+    assert rows, "README.md has no plugin table"
+    for name, line in rows.items():
+        assert name in BY_NAME, f"README lists {name!r}, which is no registered plugin"
+        assert line == markdown_row(BY_NAME[name]), (
+            f"README's row of {name} is stale; regenerate the table with "
+            "`python -m mi_local.registry --markdown`")
+    missing = sorted(set(BY_NAME) - set(rows))
+    if missing:
+        warnings.warn(f"README.md does not list {', '.join(missing)}: add the rows that "
+                      "`python -m mi_local.registry --markdown` prints", stacklevel=1)
+
+
+def test_a_stale_readme_row_is_seen():
+    """The row comparison can fail: a changed default gives another row."""
+    cls = BY_NAME["lambert"]
+    row = _readme_rows()["lambert"]
+    changed = type("Lambert9", (cls,), {"PARAMS": (
+        params_of(cls)[0].__class__(**{**vars(params_of(cls)[0]), "default": 0.25}),)})
+    assert markdown_row(changed) != row
+
+
+def _flags_of(plugin) -> dict[str, int]:
+    """Traversed key -> flags, with a texture's keys folded onto its parameter."""
+    class Flags(mi.TraversalCallback):
+        def __init__(self):
+            mi.TraversalCallback.__init__(self)
+            self.found = {}
+
+        def put(self, name, value, flags, cpptype=None):
+            self.found[name] = int(flags)
+
+    callback = Flags()
+    plugin.traverse(callback)
+    return callback.found
+
+
+@by_plugin()
+def test_traverse_puts_the_declared_parameters_with_their_flags(variant, cls):
+    for desc in [cls.example(), *cls.variations()]:
+        plugin = mi.load_dict(desc)
+        found = _flags_of(plugin)
+        declared = {p.name: int(p.traverse_flags()) for p in params_of(cls)
+                    if p.traversed and getattr(plugin, p.attribute, None) is not None}
+        assert found == declared, (cls.NAME, desc)
+
+
+def _bad_values(p) -> list[float]:
+    lo = p.bounds()[0]
+    return [math.nan] + ([-1.0] if lo is not None and lo >= 0 else [])
+
+
+def _set_scalar(params, key: str, value: float) -> None:
+    old = params[key]
+    arr = np.array(old, dtype=np.float64)
+    params[key] = type(old)(*np.full(arr.shape[0], value)) if arr.ndim > 1 else type(old)(value)
+
+
+def _scalar_keys(params, name: str) -> list[str]:
+    """The traversed float keys of parameter ``name`` (its own, or its texture's ``.value``)."""
+    keys = [k for k in params.keys() if k == name or k == f"{name}.value"]
+    return [k for k in keys if np.ravel(np.array(params[k], dtype=np.float64)).size <= 3]
+
+
+@by_plugin(("bsdf", "emitter", "integrator"))
+def test_every_recheck_refuses_bad_updates(variant, cls):
+    """NaN (and -1 for a parameter >= 0) through params.update() is refused naming it;
+    ``lambert``'s reflectance among them (it was accepted when its re-check was ``pass``)."""
+    checked = 0
+    for p in params_of(cls):
+        if not (p.recheck and p.traversed and p.kind in ("float", "texture", "spectrum")):
+            continue
+        plugin = mi.load_dict(cls.example())
+        params = mi.traverse(plugin)
+        for key in _scalar_keys(params, p.name):
+            for bad in _bad_values(p):
+                if bad < 0 and p.kind == "spectrum" and mi.is_spectral:
+                    continue  # a spectral illuminant's values are not its parameters
+                params = mi.traverse(mi.load_dict(cls.example()))
+                _set_scalar(params, key, bad)
+                with pytest.raises(ParameterError, match=p.name):
+                    params.update()
+                checked += 1
+    if any(p.recheck for p in params_of(cls)):
+        assert checked or mi.is_spectral, cls.NAME
+
+
+def test_lambert_refuses_a_negative_reflectance_on_update(variant):
+    bsdf = mi.load_dict({"type": "lambert", "reflectance": 0.3})
+    params = mi.traverse(bsdf)
+    params["reflectance.value"] = type(params["reflectance.value"])(-0.5)
+    with pytest.raises(ParameterError, match="lambert: parameter 'reflectance' must be non-neg"):
+        params.update()
+
+
+@by_plugin()
+def test_to_string_names_every_held_parameter(cls):
+    mi_local.register("llvm_ad_rgb")
+    plugin = mi.load_dict(cls.example())
+    text = str(plugin)
+    for p in params_of(cls):
+        if getattr(plugin, p.attribute, None) is not None:
+            assert f"{p.name}=" in text, (cls.NAME, p.name, text)
+
+
+@by_plugin(("bsdf",))
+def test_traits_are_stated(cls):
+    assert cls.SIDES in ("one", "two")
+    assert cls.REFLECTS or cls.TRANSMITS
+    mi_local.register("llvm_ad_rgb")
+    flags = int(mi.load_dict(cls.example()).flags())
+    transmits = bool(flags & int(mi.BSDFFlags.Transmission))
+    assert transmits == cls.TRANSMITS, cls.NAME
+    assert bool(flags & int(mi.BSDFFlags.BackSide)) == (cls.SIDES == "two"), cls.NAME
+    if cls.TWIN is not None:
+        for ours in {**cls.TWIN.params, **cls.TWIN.when}:
+            assert ours in {p.name for p in params_of(cls)}, (cls.NAME, ours)
+        mi.load_dict(cls.TWIN.builtin(cls.TWIN.ours(cls.NAME)))  # a valid built-in
+        mi.load_dict(cls.TWIN.ours(cls.NAME))
+
+
+def test_opaque_floats_stay_opaque_after_update():
+    mi_local.register("llvm_ad_rgb")
+    for cls in CLASSES:
+        plugin = mi.load_dict(cls.example())
+        params = mi.traverse(plugin)
+        params.update()
+        for p in params_of(cls):
+            value = getattr(plugin, p.attribute, None)
+            if p.opaque and isinstance(value, mi.Float):
+                assert dr.is_jit_v(value) and value.state == dr.VarState.Evaluated, \
+                    (cls.NAME, p.name)
