@@ -6,8 +6,10 @@
 Both members of a pair render the same scene at the same spp in this one run,
 interleaved (A B A B ...) so that machine load affects both alike; the table
 gives the fastest warm render of each (kernel cached), their ratio, and the
-one-off tracing + compilation time apart (:mod:`mi_local.study.bench`). Goals:
-lambert / diffuse <= 1.05 and phong (k_s = 0) / diffuse <= 1.05. A second table
+one-off tracing + compilation time apart (:mod:`mi_local.study.bench`). Every
+registered BSDF with a built-in twin (``TWIN`` on its class) is timed beside it at
+the settings where the two are one model (lambert vs diffuse, phong with k_s = 0
+vs diffuse, ...); goal <= 1.05. A second table
 times one optimisation step (prb primal + adjoint of the image mean) against a
 primal render at equal spp, ours beside the built-in's (``steps``); goal: our
 ratio <= the built-in's x 1.10. The glass,
@@ -22,6 +24,7 @@ import math
 
 from mi_local.benchmarks import _bench_dielectric_cases, _bench_lights_cases
 from mi_local.study.bench import bench_main
+from mi_local.study.brdf import reflection_twins
 from mi_local.study.spec import Pair, Setup
 
 
@@ -30,14 +33,18 @@ def preview(label: str, material: dict) -> Setup:
     return Setup(label, overrides={"material": material})
 
 
+def twin_pairs() -> list[Pair]:
+    """Every registered reflecting BSDF beside its built-in twin (its class's ``TWIN``), at
+    the settings where the two are one model: the same kernel, so the goal is a tie
+    (<= 1.05). Transmissive twins need a medium: ``_bench_dielectric_cases``."""
+    return [Pair(f"{label} vs {builtin['type']}", preview(label, ours),
+                 preview(builtin["type"], builtin), goal=1.05)
+            for label, ours, builtin in reflection_twins()]
+
+
 def reflection_pairs(p: float = 100.0) -> list[Pair]:
     alpha = math.sqrt(2.0 / (p + 2.0))
-    diffuse = preview("diffuse", {"type": "diffuse"})
     return [
-        Pair("lambert vs diffuse", preview("lambert", {"type": "lambert"}), diffuse, goal=1.05),
-        Pair("phong (k_s = 0) vs diffuse",
-             preview("phong k_s=0", {"type": "phong", "specular_reflectance": 0.0}), diffuse,
-             goal=1.05),
         Pair(f"phong vs roughplastic (beckmann, alpha={alpha:.3f})",
              preview(f"phong p={p:g}", {"type": "phong", "exponent": p}),
              preview("roughplastic", {"type": "roughplastic", "distribution": "beckmann",
@@ -71,7 +78,7 @@ def shading_pairs() -> list[Pair]:
 
 def pairs(res: int) -> list[Pair]:
     """Every pair the benchmark times."""
-    return reflection_pairs() + case_pairs(res) + shading_pairs()
+    return twin_pairs() + reflection_pairs() + case_pairs(res) + shading_pairs()
 
 
 def prb_preview(label: str, material: dict) -> Setup:

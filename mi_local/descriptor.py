@@ -241,7 +241,7 @@ def _get_int(props: mi.Properties, plugin: str, name: str, default: int) -> int:
     raw = props.get(name, default)
     try:
         return int(raw)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(plugin, name, f"must be an integer (got {raw!r})") from None
 
 
@@ -363,6 +363,28 @@ def markdown_row(cls) -> str:
 
 MARKDOWN_HEADER = ("| XML name | kind | parameters (defaults) | traits | file |\n"
                    "|---|---|---|---|---|")
+
+
+def readme_rows(text: str) -> dict[str, str]:
+    """The plugin table's rows in a README's ``text``, by plugin name."""
+    start = text.find(MARKDOWN_HEADER)
+    rows: dict[str, str] = {}
+    if start < 0:
+        return rows
+    for line in text[start + len(MARKDOWN_HEADER):].split("\n")[1:]:
+        if not line.startswith("| `"):
+            break
+        rows[line.split("`")[1]] = line
+    return rows
+
+
+def readme_problems(text: str, classes) -> tuple[list[str], list[str]]:
+    """(stale: rows that differ from the generated ones or name no plugin, missing: the
+    plugins the table does not list yet) of the README's plugin table."""
+    rows, by_name = readme_rows(text), {c.NAME: c for c in classes}
+    stale = [name for name, line in rows.items()
+             if name not in by_name or line != markdown_row(by_name[name])]
+    return stale, [name for name in by_name if name not in rows]
 
 
 def markdown_table(classes) -> str:

@@ -12,9 +12,9 @@ the plugins do and what the documentation says, for every registered plugin.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
-import re
 import warnings
 from pathlib import Path
 
@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 import mi_local
-from mi_local.descriptor import markdown_row, params_of, rst_table
+from mi_local.descriptor import params_of, readme_problems, readme_rows, rst_table
 from mi_local.params import ParameterError
 from mi_local.registry import plugin_classes
 
@@ -40,7 +40,7 @@ def by_plugin(kinds=("bsdf", "emitter", "integrator")):
 
 
 @pytest.fixture(params=VARIANTS)
-def variant(request):
+def each_variant(request):
     mi_local.register(request.param)
     yield request.param
     mi_local.register("llvm_ad_rgb")
@@ -55,39 +55,29 @@ def test_docstring_table_is_generated_from_params(cls):
         f"`python -m mi_local.registry --rst {cls.NAME}` and paste it into the docstring")
 
 
-def _readme_rows() -> dict[str, str]:
-    text = README.read_text()
-    header = text.index("| XML name | kind | parameters (defaults) | traits | file |")
-    rows = {}
-    for line in text[header:].split("\n")[2:]:
-        if not line.startswith("| `"):
-            break
-        rows[re.match(r"\| `([^`]+)`", line).group(1)] = line
-    return rows
-
-
 def test_readme_plugin_rows_are_the_generated_ones():
     """A stale row fails; a plugin not listed yet is reported (how to add it), not failed."""
-    rows = _readme_rows()
-    assert rows, "README.md has no plugin table"
-    for name, line in rows.items():
-        assert name in BY_NAME, f"README lists {name!r}, which is no registered plugin"
-        assert line == markdown_row(BY_NAME[name]), (
-            f"README's row of {name} is stale; regenerate the table with "
-            "`python -m mi_local.registry --markdown`")
-    missing = sorted(set(BY_NAME) - set(rows))
+    text = README.read_text()
+    assert readme_rows(text), "README.md has no plugin table"
+    stale, missing = readme_problems(text, CLASSES)
+    assert not stale, (f"README's rows of {', '.join(stale)} are stale; regenerate the table "
+                       "with `python -m mi_local.registry --markdown`")
     if missing:
         warnings.warn(f"README.md does not list {', '.join(missing)}: add the rows that "
                       "`python -m mi_local.registry --markdown` prints", stacklevel=1)
 
 
 def test_a_stale_readme_row_is_seen():
-    """The row comparison can fail: a changed default gives another row."""
+    """The row comparison can fail: a changed default gives another row; a plugin that is
+    not listed is missing, not stale."""
     cls = BY_NAME["lambert"]
-    row = _readme_rows()["lambert"]
-    changed = type("Lambert9", (cls,), {"PARAMS": (
-        params_of(cls)[0].__class__(**{**vars(params_of(cls)[0]), "default": 0.25}),)})
-    assert markdown_row(changed) != row
+    changed = type("Lambert", (cls,), {"PARAMS": (
+        dataclasses.replace(params_of(cls)[0], default=0.25),), "__module__": cls.__module__})
+    text = README.read_text()
+    stale, missing = readme_problems(text, [changed if c is cls else c for c in CLASSES])
+    assert stale == ["lambert"] and not missing
+    unlisted = type("Lambert9", (cls,), {"NAME": "lambert9"})
+    assert readme_problems(text, [*CLASSES, unlisted]) == ([], ["lambert9"])
 
 
 def _flags_of(plugin) -> dict[str, int]:
@@ -106,7 +96,7 @@ def _flags_of(plugin) -> dict[str, int]:
 
 
 @by_plugin()
-def test_traverse_puts_the_declared_parameters_with_their_flags(variant, cls):
+def test_traverse_puts_the_declared_parameters_with_their_flags(each_variant, cls):
     for desc in [cls.example(), *cls.variations()]:
         plugin = mi.load_dict(desc)
         found = _flags_of(plugin)
@@ -133,7 +123,7 @@ def _scalar_keys(params, name: str) -> list[str]:
 
 
 @by_plugin(("bsdf", "emitter", "integrator"))
-def test_every_recheck_refuses_bad_updates(variant, cls):
+def test_every_recheck_refuses_bad_updates(each_variant, cls):
     """NaN (and -1 for a parameter >= 0) through params.update() is refused naming it;
     ``lambert``'s reflectance among them (it was accepted when its re-check was ``pass``)."""
     checked = 0
@@ -155,7 +145,7 @@ def test_every_recheck_refuses_bad_updates(variant, cls):
         assert checked or mi.is_spectral, cls.NAME
 
 
-def test_lambert_refuses_a_negative_reflectance_on_update(variant):
+def test_lambert_refuses_a_negative_reflectance_on_update(each_variant):
     bsdf = mi.load_dict({"type": "lambert", "reflectance": 0.3})
     params = mi.traverse(bsdf)
     params["reflectance.value"] = type(params["reflectance.value"])(-0.5)

@@ -16,6 +16,8 @@ import pytest
 from helpers import exponent_texture, make_si, to_np, vec
 
 import mi_local
+from mi_local.descriptor import params_of
+from mi_local.registry import plugin_classes
 from mi_local.stability import reference
 
 T = mi.ScalarTransform4f
@@ -27,8 +29,9 @@ T = mi.ScalarTransform4f
 RNG = np.random.default_rng(12)
 
 
-def _dirs(n: int, upper: bool) -> np.ndarray:
-    v = RNG.normal(size=(n, 3))
+def _dirs(n: int, upper: bool, rng=None) -> np.ndarray:
+    rng = RNG if rng is None else rng
+    v = rng.normal(size=(n, 3))
     v /= np.linalg.norm(v, axis=1, keepdims=True)
     if upper:
         v[:, 2] = np.abs(v[:, 2]) + 0.05
@@ -65,14 +68,27 @@ def reference_derivative(plugin: str, params: dict, name: str, h: float, wi, wo)
     return (up - down) / (2.0 * h)
 
 
-GLOSSY_REF = {"diffuse_reflectance": 0.3, "specular_reflectance": 0.5, "exponent": 25.0}
-EVAL_CASES = [
-    ("lambert", {"reflectance": 0.5}, "reflectance", "reflectance.value"),
-    *[(m, {**GLOSSY_REF, "normalization": n}, name, key)
-      for m in ("phong", "blinnphong") for n in ("energy", "classic")
-      for name, key in (("exponent", "exponent"), ("diffuse_reflectance", "diffuse_reflectance.value"),
-                        ("specular_reflectance", "specular_reflectance.value"))],
-]
+def _eval_cases() -> list[tuple[str, dict, str, str]]:
+    """(plugin, parameters, name, traversed key) of every registered BSDF whose class names a
+    reflection model in ``REFERENCE``: each differentiable number or texture parameter at the
+    plugin's declared defaults, under each normalization the reference writes."""
+    cases = []
+    for cls in plugin_classes():
+        if cls.KIND != "bsdf" or cls.REFERENCE not in ("lambert", "phong", "blinnphong"):
+            continue
+        diff = [p for p in params_of(cls) if p.kind in ("float", "texture") and not p.custom
+                and "differentiable" in (p.flags or ())]
+        base = {p.name: float(p.default) for p in diff}
+        norms = [n for p in params_of(cls) if p.name == "normalization" for n in p.choices
+                 if n in ("energy", "classic")] or [None]
+        for n in norms:
+            params = base if n is None else {**base, "normalization": n}
+            cases += [(cls.NAME, params, p.name, p.name if p.kind == "float" else
+                       f"{p.name}.value") for p in diff]
+    return cases
+
+
+EVAL_CASES = _eval_cases()
 
 
 @pytest.mark.parametrize("plugin, params, name, key", EVAL_CASES,
@@ -100,10 +116,12 @@ GD_KEYS = {"exponent": "exponent", "eta": "eta", "sigma_a": "sigma_a.value", "sc
 @pytest.mark.parametrize("name", list(GD_KEYS))
 def test_glossydielectric_eval_derivative(name):
     n = 3000
-    wi, wo = _dirs(n, False), _dirs(n, False)
+    # its own generator: the cases above (one per registered BSDF parameter) do not shift it
+    rng = np.random.default_rng(13)
+    wi, wo = _dirs(n, False, rng), _dirs(n, False, rng)
     # a third near the mirror direction, a third near the refracted one
-    wo[: n // 3] = wi[: n // 3] * np.array([-1, -1, 1]) + 0.15 * RNG.normal(size=(n // 3, 3))
-    wo[n // 3: 2 * n // 3] = -wi[n // 3: 2 * n // 3] + 0.15 * RNG.normal(size=(n // 3, 3))
+    wo[: n // 3] = wi[: n // 3] * np.array([-1, -1, 1]) + 0.15 * rng.normal(size=(n // 3, 3))
+    wo[n // 3: 2 * n // 3] = -wi[n // 3: 2 * n // 3] + 0.15 * rng.normal(size=(n // 3, 3))
     wo /= np.linalg.norm(wo, axis=1, keepdims=True)
     plugin = {"type": "glossydielectric", "int_ior": GD_REF["eta"], "ext_ior": 1.0,
               **{k: GD_REF[k] for k in GD_KEYS if k != "eta"}}
@@ -167,7 +185,9 @@ def test_absorbingdielectric_weight_derivative():
 # The textured exponent: values, refusals, and a constant that stays a float
 # ----------------------------------------------------------------------------
 
-TEXTURED = ["phong", "blinnphong", "glossydielectric"]
+#: the BSDFs with a float that may be a texture (the exponent)
+TEXTURED = [cls.NAME for cls in plugin_classes() if cls.KIND == "bsdf"
+            and any(p.textured and p.name == "exponent" for p in params_of(cls))]
 
 
 @pytest.mark.parametrize("plugin", TEXTURED)

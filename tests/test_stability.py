@@ -17,6 +17,7 @@ import pytest
 from mi_local import stability
 from mi_local.cli import main
 from mi_local.local_frame import interaction, vector3f
+from mi_local.registry import plugin_classes
 
 
 def _param(case: stability.Case):
@@ -31,9 +32,16 @@ def test_row(case: stability.Case):
 
 
 def test_table_covers_every_plugin_and_group():
+    """Every registered plugin has rows (the generic ones at least), named by its NAME."""
     plugins = {c.plugin for c in stability.CASES}
-    assert plugins >= {"lambert", "phong", "blinnphong", "absorbingdielectric",
-                       "glossydielectric", "d3dpoint", "d3dspot", "whitted"}
+    assert plugins >= {cls.NAME for cls in plugin_classes()}
+    for cls in plugin_classes():
+        ids = {c.id for c in stability.CASES if c.plugin == cls.NAME}
+        if cls.KIND == "bsdf":
+            assert f"{cls.NAME}: NaN / inf direction at eval gives 0" in ids
+        numbers = [p for p in cls.PARAMS if p.xml and not p.optional
+                   and p.kind in ("float", "texture", "spectrum")]
+        assert {f"{cls.NAME}: {p.name}=nan refused" for p in numbers} <= ids, cls.NAME
     groups = {c.group for c in stability.CASES}
     assert groups == {"near-delta", "geometry", "interface", "absorption", "dispersion",
                       "lights", "non-finite", "render"}
@@ -97,10 +105,14 @@ def test_sampled_lobe_keeps_its_precision_at_p_1e6(plugin, theta_i):
     assert np.count_nonzero(omc == 0) == 0
 
 
-def test_exponent_inf_is_refused_clearly_everywhere():
-    for plugin in ("phong", "blinnphong", "glossydielectric"):
-        with pytest.raises(Exception, match=r"'exponent'.*inf"):
-            mi.load_dict({"type": plugin, "exponent": math.inf})
+@pytest.mark.parametrize("plugin, param", [
+    pytest.param(cls.NAME, p.name, id=f"{cls.NAME}-{p.name}") for cls in plugin_classes()
+    for p in cls.PARAMS if p.inf_hint])
+def test_inf_is_refused_clearly_everywhere(plugin, param):
+    """A parameter whose descriptor explains its inf (the exponent: use a mirror or the
+    smooth dielectric instead) says so."""
+    with pytest.raises(Exception, match=rf"'{param}'.*inf"):
+        mi.load_dict({"type": plugin, param: math.inf})
 
 
 # -------------------------------------------------------------- non-finite input
@@ -112,13 +124,12 @@ _BAD = [[math.nan, 0.0, 1.0], [0.0, math.nan, 0.5], [0.0, 0.0, math.nan],
 
 
 @pytest.mark.parametrize("spec", [
-    {"type": "lambert"},
+    *[cls.example() for cls in plugin_classes() if cls.KIND == "bsdf"],
     {"type": "phong", "exponent": 1e6},
     {"type": "blinnphong", "exponent": 50.0},
     {"type": "blinnphong", "viewer": "infinite", "view_direction": mi.ScalarVector3f(0, 0.3, 1)},
-    {"type": "glossydielectric", "exponent": 100.0},
-    {"type": "absorbingdielectric"},
-], ids=lambda s: s["type"] + ("-infinite" if "viewer" in s else ""))
+], ids=lambda s: s["type"] + ("-infinite" if "viewer" in s else "")
+    + "".join(f"-{k}={v:g}" for k, v in s.items() if k == "exponent"))
 def test_nan_direction_at_eval_gives_zero(spec):
     bsdf = mi.load_dict(spec)
     wi = np.array([_GOOD] * len(_BAD) + _BAD + _BAD)

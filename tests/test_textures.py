@@ -20,18 +20,16 @@ import pytest
 
 import mi_local
 from mi_local import meshgen
+from mi_local.descriptor import params_of
 from mi_local.params import MiLocalWarning, is_constant_zero, texture_range
+from mi_local.registry import plugin_classes
 
 VARIANTS = ["llvm_ad_rgb", "llvm_ad_spectral", "scalar_rgb"]
 
-#: every texture parameter of every BSDF, with the constant colour the tests give it
-BSDF_PARAMS = {
-    "lambert": ["reflectance"],
-    "phong": ["diffuse_reflectance", "specular_reflectance"],
-    "blinnphong": ["diffuse_reflectance", "specular_reflectance"],
-    "absorbingdielectric": ["specular_reflectance", "specular_transmittance", "sigma_a"],
-    "glossydielectric": ["specular_reflectance", "specular_transmittance", "sigma_a"],
-}
+#: every texture parameter of every registered BSDF (its descriptor's), by NAME
+BSDF_PARAMS = {cls.NAME: [p.name for p in params_of(cls) if p.kind == "texture"]
+               for cls in plugin_classes() if cls.KIND == "bsdf"}
+#: the constant colour the tests give a parameter (a parameter named nowhere here: grey-ish)
 COLOURS = {
     "reflectance": (0.5, 0.3, 0.2),
     "diffuse_reflectance": (0.4, 0.25, 0.2),
@@ -39,6 +37,8 @@ COLOURS = {
     "specular_transmittance": (0.9, 0.8, 0.7),
     "sigma_a": (0.3, 0.6, 0.9),
 }
+COLOURS.update({p: (0.35, 0.3, 0.25) for params in BSDF_PARAMS.values() for p in params
+                if p not in COLOURS})
 KINDS = ["checkerboard", "bitmap", "mesh_attribute", "volume", "python"]
 EXTRA = {"glossydielectric": {"exponent": 200.0}, "phong": {"exponent": 20.0},
          "blinnphong": {"exponent": 20.0}}
@@ -114,9 +114,10 @@ def sphere(center, bsdf: mi.BSDF) -> mi.Mesh:
 
 
 def scene(bsdfs: dict[str, dict]) -> mi.Scene:
-    """The five plugins side by side, lit by a point light and a constant sky."""
-    shapes = {name: sphere([x - 2.0, 0.0, 0.0], mi.load_dict(d))
-              for x, (name, d) in enumerate(bsdfs.items())}
+    """The plugins side by side (over x in [-2, 2]), lit by a point light and a constant sky."""
+    step = 4.0 / max(len(bsdfs) - 1, 1)
+    shapes = {name: sphere([i * step - 2.0, 0.0, 0.0], mi.load_dict(d))
+              for i, (name, d) in enumerate(bsdfs.items())}
     return mi.load_dict({
         "type": "scene",
         "integrator": {"type": "path", "max_depth": 6},
@@ -372,7 +373,8 @@ def test_a_texture_the_variant_cannot_evaluate_is_refused_at_load():
         mi_local.register("llvm_ad_rgb")
 
 
-@pytest.mark.parametrize("light", ["d3dpoint", "d3dspot"])
+@pytest.mark.parametrize("light", [c.NAME for c in plugin_classes() if c.KIND == "emitter"
+                                   and "intensity" in {p.name for p in params_of(c)}])
 def test_light_intensity_refuses_surface_textures_and_takes_a_python_one(any_variant, light):
     """A point light has no surface point to look a texture up at: every texture
     that varies over a surface is refused (a mesh_attribute claims not to vary, and

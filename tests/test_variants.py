@@ -25,6 +25,8 @@ import pytest
 
 import mi_local
 from mi_local.cli import load_scene
+from mi_local.descriptor import param
+from mi_local.registry import plugin_classes
 
 VARIANTS = ["scalar_rgb", "llvm_ad_rgb", "llvm_ad_spectral"]
 SCENES = sorted((Path(__file__).resolve().parent.parent / "scenes").glob("*.xml"))
@@ -51,24 +53,41 @@ def rgb(*v):
     return {"type": "rgb", "value": list(v)}
 
 
-#: (plugin dict, grey): grey configurations have wavelength-independent values,
-#: so a spectral variant must give the RGB result in every channel
-BSDFS = {
-    "lambert": ({"type": "lambert"}, True),
+def _generated() -> tuple[dict, dict]:
+    """Every registered BSDF and emitter at its :meth:`example` (its defaults) and at
+    each non-default choice of each string parameter, named by the plugin's NAME."""
+    bsdfs, emitters = {}, {}
+    for cls in plugin_classes():
+        if cls.KIND not in ("bsdf", "emitter"):
+            continue
+        base = cls.example()
+        cases = {cls.NAME: base}
+        for desc in cls.variations():
+            changed = "-".join(f"{k}={v}" for k, v in desc.items() if base.get(k) != v)
+            cases[f"{cls.NAME}-{changed}"] = desc
+        if cls.KIND == "bsdf":  # defaults are uniform values: grey
+            bsdfs.update({k: (d, True) for k, d in cases.items()})
+        else:
+            emitters.update(cases)
+    return bsdfs, emitters
+
+
+_GENERATED_BSDFS, _GENERATED_EMITTERS = _generated()
+
+#: (plugin dict, grey): the generated configurations and the model-specific ones below;
+#: grey configurations have wavelength-independent values, so a spectral variant must
+#: give the RGB result in every channel
+BSDFS = {**_GENERATED_BSDFS, **{
     "lambert-rgb": ({"type": "lambert", "reflectance": rgb(0.2, 0.4, 0.7)}, False),
-    "phong": ({"type": "phong"}, True),
-    "phong-classic": ({"type": "phong", "normalization": "classic"}, True),
     "phong-cosine": ({"type": "phong", "sampling": "cosine", "exponent": 200.0}, True),
     "phong-no-specular": ({"type": "phong", "specular_reflectance": 0.0}, True),
     "phong-no-diffuse": ({"type": "phong", "diffuse_reflectance": 0.0, "exponent": 5.0}, True),
     "phong-rgb": ({"type": "phong", "diffuse_reflectance": rgb(0.4, 0.1, 0.1),
                    "specular_reflectance": rgb(0.2, 0.3, 0.4)}, False),
-    "blinnphong": ({"type": "blinnphong"}, True),
     "blinnphong-infinite": ({"type": "blinnphong", "viewer": "infinite",
                              "view_direction": mi.ScalarVector3f(0.2, 0.3, 1.0)}, True),
     "blinnphong-classic-cosine": ({"type": "blinnphong", "normalization": "classic",
                                    "sampling": "cosine"}, True),
-    "absorbingdielectric": ({"type": "absorbingdielectric"}, True),
     "absorbingdielectric-all": ({"type": "absorbingdielectric", "int_ior": "water",
                                  "ext_ior": 1.1, "sigma_a": 0.7, "scale": 2.0,
                                  "specular_reflectance": 0.8,
@@ -78,7 +97,6 @@ BSDFS = {
     "absorbingdielectric-opaque": ({"type": "absorbingdielectric", "sigma_a": float("inf")}, True),
     # N-BK7 relative to air (RGB: eta = n_d = 1.51680; spectral: dispersive, not grey)
     "absorbingdielectric-glass": ({"type": "absorbingdielectric", "int_glass": "bk7"}, False),
-    "glossydielectric": ({"type": "glossydielectric"}, True),
     "glossydielectric-all": ({"type": "glossydielectric", "int_ior": 1.33, "exponent": 20.0,
                               "sigma_a": 0.5, "specular_reflectance": 0.9,
                               "specular_transmittance": 0.7}, True),
@@ -86,38 +104,41 @@ BSDFS = {
                               "sigma_a": rgb(0.2, 0.6, 1.0)}, False),
     "glossydielectric-glass": ({"type": "glossydielectric", "int_glass": "n-sf11",
                                 "ext_ior": 1.0}, False),
-}
+}}
 
 _T = mi.ScalarTransform4f
-EMITTERS = {
-    "d3dpoint": {"type": "d3dpoint", "position": [0.0, 0.0, 3.0]},
+EMITTERS = {**_GENERATED_EMITTERS, **{
+    "d3dpoint-position": {"type": "d3dpoint", "position": [0.0, 0.0, 3.0]},
     "d3dpoint-to_world": {"type": "d3dpoint", "to_world": _T().translate([0.5, 0.0, 3.0])},
     "d3dpoint-attenuated": {"type": "d3dpoint", "position": [0.0, 0.0, 3.0],
                             "attenuation": "1, 0.5, 0.25", "range": 3.5,
                             "intensity": rgb(5.0, 4.0, 3.0)},
-    "d3dspot": {"type": "d3dspot",
-                "to_world": _T().look_at([0, 0, 3], [0, 0, 0], [0, 1, 0])},
     "d3dspot-hard": {"type": "d3dspot", "theta": 50.0, "phi": 50.0, "falloff": 0.0,
                      "to_world": _T().look_at([0, 0, 3], [0, 0, 0], [0, 1, 0])},
     "d3dspot-attenuated": {"type": "d3dspot", "theta": 20.0, "phi": 70.0, "falloff": 2.0,
                            "attenuation": "0.5, 0.5, 0", "range": 3.5,
                            "intensity": rgb(5.0, 4.0, 3.0),
                            "to_world": _T().look_at([0.3, 0, 3], [0, 0, 0], [0, 1, 0])},
-}
+}}
 
 
 def test_every_plugin_and_string_option_is_covered():
-    """The tables above name every registered plugin and every choice of its options."""
-    names = set(mi_local.register("llvm_ad_rgb"))
-    covered = {d["type"] for d, _ in BSDFS.values()} | {d["type"] for d in EMITTERS.values()}
-    assert names - covered == {"whitted"}  # rendered through the scenes below
-    used = {(d["type"], k, v) for d, _ in BSDFS.values() for k, v in d.items() if isinstance(v, str)}
-    for plugin in ("phong", "blinnphong"):
-        assert {(plugin, "normalization", "classic"), (plugin, "sampling", "cosine")} <= used
-    assert ("blinnphong", "viewer", "infinite") in used
+    """Every registered BSDF and emitter, and every choice of its string parameters, has a
+    configuration named by its NAME; the hand-written ones name registered plugins."""
+    classes = {cls.NAME: cls for cls in plugin_classes()}
+    cases = {**{k: d for k, (d, _) in BSDFS.items()}, **EMITTERS}
+    for name, cls in classes.items():
+        if cls.KIND == "integrator":  # rendered through the scenes below
+            continue
+        assert cases[name]["type"] == name
+        for p in cls.PARAMS:
+            if p.kind == "string" and not p.custom:
+                used = {d.get(p.name, p.default) for d in cases.values() if d["type"] == name}
+                assert used == set(p.choices), (name, p.name)
+    assert {d["type"] for d in cases.values()} <= set(classes)
     shadings = {extra.get("shading", "phong") for _, path, extra in SCENE_CASES
                 if _uses_whitted(path)}
-    assert shadings == {"phong", "gouraud", "flat"}
+    assert shadings == set(param(classes["whitted"], "shading").choices)
 
 
 # --------------------------------------------------------------------------
@@ -382,7 +403,7 @@ _DIR = SCENES[0].parent
 #: whitted's other shading modes
 SCENE_CASES = [(p.stem, p, {}) for p in SCENES] + [
     (f"material_preview[{b}]", _DIR / "material_preview.xml", {"bsdf": b})
-    for b in ("lambert", "blinnphong", "absorbingdielectric", "glossydielectric")
+    for b in (cls.NAME for cls in plugin_classes() if cls.KIND == "bsdf")
 ] + [
     (f"{light}[{integrator}]", _DIR / f"{light}.xml", {"integrator": integrator})
     for light in ("d3dpoint", "d3dspot") for integrator in ("ptracer", "volpath")

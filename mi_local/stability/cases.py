@@ -7,7 +7,9 @@ evaluations N; ``check`` names the function that runs it
 the report shows them (near-delta lobes, geometry, interfaces, absorption,
 dispersion, lights, non-finite input, renders); a sweep over one of the value lists
 (:data:`EXPONENTS`, :data:`ETAS`, :data:`TAUS`) gives one case per value.
-A new case is one more line in a table here.
+A new case is one more line in a table here; the generic rows (:func:`_generic`:
+directions, NaN and inf parameters, the ends of the declared ranges) come from
+each registered plugin's descriptor, with no line to write.
 """
 
 from __future__ import annotations
@@ -90,9 +92,9 @@ def _near_delta() -> list[Case]:
 
 # --------------------------------------------------------------------- geometry
 
-#: (plugin, parameters, name suffix): the settings every geometry row runs at
+#: (plugin, parameters, name suffix): the model-specific settings the geometry rows run at
+#: (every BSDF runs them at its defaults too: :func:`_generic`)
 _GEOMETRY_SETTINGS = [
-    ("lambert", {}, ""),
     ("phong", {"exponent": 30.0}, " p=30"),
     ("phong", {"exponent": 1e6}, " p=1e6"),
     ("blinnphong", {"exponent": 30.0}, " p=30"),
@@ -328,10 +330,61 @@ def _renders() -> list[Case]:
     return cases
 
 
+# ------------------------------------------------ every plugin, from its descriptor
+
+#: a float parameter unbounded above is run at this value (and at its minimum)
+LARGE = 1e6
+
+
+def _extremes(p) -> list[float]:
+    """The ends of a parameter's declared range (a strict minimum excluded; LARGE for
+    a float without a maximum)."""
+    lo, hi = p.bounds()
+    values = [] if lo is None or p.strict else [float(lo)]
+    if hi is not None:
+        values.append(float(hi))
+    elif p.kind == "float":
+        values.append(LARGE)
+    return values
+
+
+def _generic() -> list[Case]:
+    """Rows no plugin writes: a BSDF's geometry rows and NaN directions at its defaults
+    and at the ends of its parameters' ranges; every plugin's NaN (and inf, where its
+    descriptor refuses it) in each number or texture parameter, refused naming it."""
+    from mi_local.registry import plugin_classes
+
+    cases = []
+    for cls in plugin_classes():
+        declared = [p for p in cls.PARAMS if p.xml and not p.optional]
+        if cls.KIND == "bsdf":
+            cases += [Case(name, cls.NAME, "bsdf", "geometry", {}, {"wi": wi, "wo": wo}, 512)
+                      for name, wi, wo in _GEOMETRY_DIRECTIONS]
+            cases.append(Case("NaN / inf direction at eval gives 0", cls.NAME, "nan_direction",
+                              "non-finite", {}, {}, 0))
+            cases += [Case(f"{p.name}={fmt(v)} (end of its declared range)", cls.NAME, "bsdf",
+                           "geometry", {p.name: v}, {}, 512)
+                      for p in declared if p.kind in ("float", "texture") and not p.custom
+                      for v in _extremes(p)]
+        numbers = [p for p in declared if p.kind in ("float", "texture", "spectrum")]
+        cases += [Case(f"{p.name}={v} refused", cls.NAME, "refuse", "non-finite", {p.name: v},
+                       {"param": p.name})
+                  for p in numbers for v in ([NAN] if p.allow_inf else [NAN, INF])]
+    return cases
+
+
 def build_cases() -> list[Case]:
-    """The whole table, in report order."""
-    return _near_delta() + _geometry() + _interface() + _absorption() + _dispersion() \
-        + _lights() + _nonfinite() + _renders()
+    """The whole table, in report order; a generic row the tables above also write
+    appears once."""
+    ordered = _near_delta() + _geometry() + _interface() + _absorption() + _dispersion() \
+        + _lights() + _nonfinite() + _generic() + _renders()
+    seen: set[str] = set()
+    unique = []
+    for case in ordered:
+        if case.id not in seen:
+            seen.add(case.id)
+            unique.append(case)
+    return unique
 
 
 CASES: list[Case] = build_cases()

@@ -1,7 +1,7 @@
 """Checks of any BSDF: eval / pdf / sample at stiff settings, lobe precision, NaN directions.
 
-Used by the reflection models (``lambert``, ``phong``, ``blinnphong``) and
-the dielectrics alike; the dielectric-only checks are in :mod:`.checks_dielectric`.
+Used by every BSDF, through its class's traits (``SIDES``, ``TRANSMITS``,
+``REFERENCE``); the dielectric-only checks are in :mod:`.checks_dielectric`.
 """
 
 from __future__ import annotations
@@ -18,8 +18,6 @@ from mi_local.stability.cases import INF, NAN, Case
 from mi_local.stability.inputs import dir_from_cos, eta, load, samples, wi_set, wo_set
 from mi_local.stability.outputs import TOL_UNIT, count_nonfinite, finite_failures, rel, row, worst_finite
 
-#: the one-sided reflection models: nothing below the horizon
-ONE_SIDED = ("lambert", "phong", "blinnphong")
 #: weight vs eval / pdf and the sampled pdf vs pdf() (float32 arithmetic)
 TOL_CONSISTENCY = 1e-4
 #: float32 evaluation vs the float64 reference interval: within REL * ref + ABS * max(ref)
@@ -28,16 +26,22 @@ TOL_REF_REL, TOL_REF_ABS = 1e-4, 1e-6
 
 def albedo_bound(case: Case, wi: np.ndarray) -> float:
     """The largest directional albedo the plugin may have at ``wi``."""
-    if "dielectric" in case.plugin:
+    if reference.plugin_traits(case.plugin).TRANSMITS:
         r, eta_ti = reference.fresnel(np.array([wi[2]]), eta(case))
         return float(r[0] + (1.0 - r[0]) * eta_ti[0] ** 2)  # radiance: T is scaled by eta^2
-    if case.plugin == "blinnphong" and case.params.get("normalization", "energy") == "energy":
+    if (reference.model_of(case.plugin) == "blinnphong"
+            and case.params.get("normalization", "energy") == "energy"):
         return 1.08  # (p+8)/(8 pi) overshoots by up to 7.5 % (README, pinned by the tests)
     if case.params.get("normalization") == "classic":
         kd = float(case.params.get("diffuse_reflectance", 0.5))
         ks = float(case.params.get("specular_reflectance", 0.2))
         return kd + 2.0 * ks
     return 1.0
+
+
+def _is_delta(bsdf) -> bool:
+    """Every component a delta (eval = pdf = 0 everywhere)."""
+    return all(int(bsdf.flags(i)) & int(mi.BSDFFlags.Delta) for i in range(bsdf.component_count()))
 
 
 class _Tally:
@@ -74,7 +78,7 @@ def _eval_part(bsdf, case: Case, wi: np.ndarray, wos: np.ndarray, tally: _Tally)
     if np.all(np.isfinite(value)) and np.all(np.isfinite(ev)):
         tally.consistency = max(tally.consistency, float(np.max(rel(value, ev), initial=0.0)),
                                 float(np.max(rel(pdf, pd), initial=0.0)))
-    if case.plugin in ONE_SIDED:
+    if reference.plugin_traits(case.plugin).SIDES == "one":  # nothing below the horizon
         below = (wi[2] <= 0) | (wos[:, 2] <= 0)
         tally.leaks += int(np.count_nonzero((np.abs(value[below]).max(axis=-1) > 0)
                                             | (pdf[below] != 0)))
@@ -94,7 +98,7 @@ def _sample_part(bsdf, case: Case, wi: np.ndarray, rng, tally: _Tally) -> None:
     if valid.any():
         tally.nonunit += int(np.count_nonzero(np.abs(np.linalg.norm(bwo[valid], axis=1) - 1)
                                               > TOL_UNIT))
-        if case.plugin != "absorbingdielectric":  # a delta BSDF has eval = pdf = 0
+        if not _is_delta(bsdf):  # a delta BSDF has eval = pdf = 0
             v2, p2 = bsdf.eval_pdf(ctx, interaction(wi, int(valid.sum())), vector3f(bwo[valid]))
             v2, p2 = to_numpy(v2), to_numpy(p2)
             ok = np.isfinite(v2).all(axis=-1) & np.isfinite(p2) & (p2 > 0)
@@ -134,7 +138,7 @@ def check_bsdf(case: Case) -> dict:
         failures.append(f"{tally.bad_ref} evals off the float64 reference "
                         f"(worst {tally.ref_err:.3g} of max)")
     ref_txt = "in ref." if tally.ref_err < 1e-12 else f"ref. +{tally.ref_err:.1e}"
-    cons = "delta (eval=pdf=0)" if case.plugin == "absorbingdielectric" else \
+    cons = "delta (eval=pdf=0)" if _is_delta(bsdf) else \
         f"{tally.consistency:.1e}, {ref_txt}"
     return row(case, worst=worst_finite(*tally.outputs), nonfinite=bad, consistency=cons,
                albedo=f"{tally.albedos[0]:.4f}", failures=failures)
@@ -162,10 +166,11 @@ def check_lobe_precision(case: Case) -> dict:
     wo, pdf = to_numpy(bs.wo), to_numpy(bs.pdf)
     valid = (pdf > 0) & np.isfinite(wo).all(axis=1)
     failures: list[str] = []
-    if case.plugin == "blinnphong":
+    model = reference.model_of(case.plugin)
+    if model == "blinnphong":
         h = reference.unit(wo + wi)  # the sampled half vector, recovered in float64
         omc = reference.one_minus_dot(h, wi)
-    elif case.plugin == "glossydielectric":
+    elif model == "glossydielectric":
         t = np.array([0.0, 0.0, -1.0])  # at normal incidence t = -n for every eta
         omc = reference.one_minus_dot(wo, np.where((wo[:, 2] > 0)[:, None], wi, t))
     else:
@@ -188,7 +193,7 @@ def check_lobe_precision(case: Case) -> dict:
     zeros = int(np.count_nonzero(omc == 0))
     if not err <= tol:
         failures.append(f"mean 1-cos {mean:.6g} vs exact {exact:.6g}: rel. error {err:.3g}")
-    if valid.sum() < 0.9 * n and case.plugin != "glossydielectric":
+    if valid.sum() < 0.9 * n and model != "glossydielectric":
         failures.append(f"only {int(valid.sum())} of {n} samples valid")
     w = to_numpy(weight)
     bad = count_nonfinite(w, pdf)

@@ -14,7 +14,7 @@ import numpy as np
 
 from mi_local.stability.cases import GRAZING_COS, Case
 from mi_local.stability.outputs import row
-from mi_local.stability.reference import eta_of, refracted, unit
+from mi_local.stability.reference import eta_of, plugin_traits, refracted, unit
 
 # ------------------------------------------------------------------ the plugin
 
@@ -120,7 +120,7 @@ def _specular_dirs(wi: np.ndarray, case: Case) -> np.ndarray:
     """The mirror direction of wi and, for a dielectric, the refracted one (float64 math)."""
     wi = unit(np.asarray(wi, dtype=np.float64))
     out = [np.array([-wi[0], -wi[1], wi[2]])]
-    if "dielectric" in case.plugin:
+    if plugin_traits(case.plugin).TRANSMITS:
         e = eta(case)
         t, ct2 = refracted(wi, 1.0 / e if wi[2] >= 0 else e)
         if ct2 > 0:
@@ -144,7 +144,7 @@ def check_refuse(case: Case) -> dict:
     message = ""
     try:
         spec = plugin_dict(case)
-        if case.plugin == "whitted":  # an integrator is checked when a scene loads it
+        if plugin_traits(case.plugin).KIND == "integrator":  # checked when a scene loads it
             spec = {"type": "scene", "integrator": spec, "sphere": {"type": "sphere"}}
         mi.load_dict(spec)
         failures.append("accepted")

@@ -7,30 +7,50 @@ these (:func:`eval_interval` widens a value to an interval where the problem
 itself is ill-conditioned), and the test suite checks the formulas with them.
 
 * :func:`eval_cos` — f cos_o of ``lambert``, ``phong``, ``blinnphong`` and
-  ``glossydielectric`` from a plugin's parameters (its defaults where absent);
+  ``glossydielectric`` from a plugin's parameters (its declared defaults where
+  absent), for every plugin whose class names one of these in ``REFERENCE``;
 * :func:`fresnel` — unpolarized dielectric Fresnel R and eta_ti;
 * :func:`d3d_attenuation`, :func:`d3d_spot` — the Direct3D light factors.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 
 import numpy as np
 
-#: the plugins' defaults of the parameters the references read
-DEFAULTS = {
-    "lambert": {"reflectance": 0.5},
-    "phong": {"diffuse_reflectance": 0.5, "specular_reflectance": 0.2, "exponent": 30.0,
-              "normalization": "energy"},
-    "blinnphong": {"diffuse_reflectance": 0.5, "specular_reflectance": 0.2, "exponent": 30.0,
-                   "normalization": "energy", "viewer": "local"},
-    "glossydielectric": {"exponent": 100.0, "int_ior": "bk7", "ext_ior": "air",
-                         "specular_reflectance": 1.0, "specular_transmittance": 1.0,
-                         "sigma_a": 0.0, "scale": 1.0, "t": 0.0},
-    "absorbingdielectric": {"int_ior": "bk7", "ext_ior": "air"},
-}
+#: what a model's formula reads beyond the plugin's parameters
+_EXTRA_DEFAULTS = {"glossydielectric": {"t": 0.0}}
+
+
+@functools.cache
+def plugin_traits(plugin: str):
+    """The registered class of ``plugin`` (its traits and ``PARAMS``), or None for a
+    Mitsuba built-in."""
+    from mi_local.registry import plugin_class
+
+    try:
+        return plugin_class(plugin)
+    except KeyError:
+        return None
+
+
+def model_of(plugin: str) -> str | None:
+    """The formula a plugin evaluates (its class's ``REFERENCE``), or None."""
+    cls = plugin_traits(plugin)
+    return None if cls is None else cls.REFERENCE
+
+
+def defaults(plugin: str) -> dict:
+    """The plugin's declared defaults (its ``PARAMS``), with what its formula reads besides."""
+    cls = plugin_traits(plugin)
+    if cls is None:
+        raise KeyError(f"no mi_local plugin {plugin!r}")
+    declared = {p.name: p.default for p in cls.PARAMS if p.xml and p.default is not None}
+    return {**declared, **_EXTRA_DEFAULTS.get(cls.REFERENCE, {})}
+
 
 #: relative perturbation of each input component that spans an interval (2 float32
 #: ulps: the plugin sees float32 directions and rounds its intermediates)
@@ -151,15 +171,15 @@ def eta_of(plugin: str, params: Mapping) -> float:
         return float(params["eta"])
 
     def ior(key: str) -> float:
-        v = params.get(key, DEFAULTS[plugin][key])
+        v = params.get(key, defaults(plugin)[key])
         return lookup_ior_name(plugin, key, v) if isinstance(v, str) else float(v)
 
     return float(np.float32(ior("int_ior") / ior("ext_ior")))
 
 
 def has_eval(plugin: str) -> bool:
-    """Whether :func:`eval_cos` has a reference for ``plugin``."""
-    return plugin in ("lambert", "phong", "blinnphong", "glossydielectric")
+    """Whether :func:`eval_cos` has a reference for ``plugin`` (its class's ``REFERENCE``)."""
+    return model_of(plugin) in ("lambert", "phong", "blinnphong", "glossydielectric")
 
 
 def eval_cos(plugin: str, params: Mapping, wi, wo, normalize: bool = True,
@@ -173,19 +193,20 @@ def eval_cos(plugin: str, params: Mapping, wi, wo, normalize: bool = True,
     """
     if not has_eval(plugin):
         raise KeyError(f"no float64 reference for {plugin!r}")
-    pr = {**DEFAULTS[plugin], **params}
+    pr = {**defaults(plugin), **params}
+    model = model_of(plugin)
     wi, wo = np.asarray(wi, np.float64), np.asarray(wo, np.float64)
     if normalize:
         wi, wo = unit(wi), unit(wo)
-    if plugin == "glossydielectric":
+    if model == "glossydielectric":
         value, unc = _glossydielectric(pr, wi, wo, eta_of(plugin, params))
         return (value, unc) if spread else value
     with np.errstate(invalid="ignore"):
         front = (wi[..., 2] > 0) & (wo[..., 2] > 0)  # one-sided reflection
-    if plugin == "lambert":
+    if model == "lambert":
         value = float(pr["reflectance"]) / math.pi * wo[..., 2]
     else:
-        value = _glossy(plugin, pr, wi, wo)
+        value = _glossy(model, pr, wi, wo)
     value = np.where(front, value, 0.0)
     return (value, np.zeros_like(value)) if spread else value
 

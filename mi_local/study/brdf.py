@@ -54,6 +54,25 @@ def plugin_class(model: str) -> type:
     raise ValueError(f"no mi_local plugin named {model!r}")
 
 
+def reflection_twins() -> list[tuple[str, dict, dict]]:
+    """(label, our dict, the built-in twin's dict) of every registered reflecting BSDF
+    with a ``TWIN``, at the settings where the two are one model (``TWIN.when``)."""
+    from mi_local.registry import plugins_of_kind
+
+    out = []
+    for cls in plugins_of_kind("bsdf"):
+        twin = cls.TWIN
+        if twin is None or cls.TRANSMITS:
+            continue
+        ours = twin.ours(cls.NAME)
+        when = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                         for k, v in twin.when.items())
+        out.append((bool(when), cls.NAME + (f" ({when})" if when else ""), ours,
+                    twin.builtin(ours)))
+    # the plugins that are their twin as they are (lambert vs diffuse) first
+    return [row[1:] for row in sorted(out, key=lambda row: row[:2])]
+
+
 def walter_alpha(model: str, p, eta: float | None = None) -> np.ndarray:
     """The model's own Walter et al. 2007 mapping, read from its plugin class:
     sqrt(2 / (p + 2)) for ``blinnphong`` (a half-vector lobe), sqrt(2 / (4p + 2)) for
@@ -190,17 +209,23 @@ def refraction_grid(n_h: int, n_d: int, n_phi: int, eta: float,
     return wi[keep], wo[keep]
 
 
-#: empirical models with a transmitted lobe: fitted to roughdielectric, not roughconductor
-TRANSMISSIVE = ("glossydielectric",)
+def transmits(model: str) -> bool:
+    """A model with a transmitted lobe (its class's ``TRANSMITS``): fitted to
+    roughdielectric, not roughconductor."""
+    return bool(plugin_class(model).TRANSMITS)
 
 
 def empirical_dict(model: str, p: float, int_ior: float | str | None = None) -> dict:
-    """The empirical side of the mapping fit: a pure-lobe, energy-normalized model (k_d = 0,
-    k_s = 1), or for a transmissive model the dielectric of index ``int_ior``."""
-    if model in TRANSMISSIVE:
-        return {"type": model, "exponent": float(p), "int_ior": int_ior or 1.5}
-    return {"type": model, "diffuse_reflectance": 0.0, "specular_reflectance": 1.0,
-            "exponent": float(p), "normalization": "energy"}
+    """The empirical side of the mapping fit: the model as a pure, energy-normalized lobe
+    (its class's ``PURE_LOBE``: k_d = 0, k_s = 1 for the reflection models), for a
+    transmissive model the dielectric of index ``int_ior``."""
+    cls = plugin_class(model)
+    if cls.PURE_LOBE is None:
+        raise ValueError(f"{model} has no pure-lobe setting (PURE_LOBE) to fit")
+    out = {"type": model, **cls.PURE_LOBE, "exponent": float(p)}
+    if cls.TRANSMITS:
+        out["int_ior"] = int_ior or 1.5
+    return out
 
 
 def microfacet_dict(distribution: str, alpha: float, int_ior: float | str | None = None
@@ -274,13 +299,13 @@ def fit_mapping(models: Sequence[str], distributions: Sequence[str], ps: Sequenc
     """Fitted alpha(p) for each (model, distribution); see the module docstring.
 
     ``int_ior`` (a number or a name of Mitsuba's table) selects the transmissive fit:
-    every model must then be in :data:`TRANSMISSIVE`, and none of them otherwise.
+    every model must then transmit (:func:`transmits`), and none of them otherwise.
     Returns ``{"p": [...], "walter": {model: [...]}, "fits": {"phong/beckmann":
     {"alpha": [...], "residual": [...]}, ...}}``; ``walter`` is each model's own
     mapping (:func:`walter_alpha`), ``residual`` the RMS cube-root error at the optimum
     relative to the RMS of the empirical lobe's cube root (0 = identical).
     """
-    wrong = [m for m in models if (m in TRANSMISSIVE) != (int_ior is not None)]
+    wrong = [m for m in models if transmits(m) != (int_ior is not None)]
     if wrong:
         raise ValueError(f"mapping fit: model(s) {', '.join(wrong)} "
                          + ("need int_ior (a transmissive fit)" if int_ior is None else
