@@ -36,9 +36,10 @@ def test_table_covers_every_plugin_and_group():
     plugins = {c.plugin for c in stability.CASES}
     assert plugins >= {cls.NAME for cls in plugin_classes()}
     for cls in plugin_classes():
-        ids = {c.id for c in stability.CASES if c.plugin == cls.NAME}
-        if cls.KIND == "bsdf":
-            assert f"{cls.NAME}: NaN / inf direction at eval gives 0" in ids
+        rows = [c for c in stability.CASES if c.plugin == cls.NAME]
+        ids = {c.id for c in rows}
+        if cls.KIND == "bsdf":  # the generic rows, or the hand-written ones of equal content
+            assert {"bsdf", "nan_direction"} <= {c.check for c in rows if c.group != "near-delta"}
         numbers = [p for p in cls.PARAMS if p.xml and not p.optional
                    and p.kind in ("float", "texture", "spectrum")]
         assert {f"{cls.NAME}: {p.name}=nan refused" for p in numbers} <= ids, cls.NAME

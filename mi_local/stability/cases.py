@@ -373,16 +373,30 @@ def _generic() -> list[Case]:
     return cases
 
 
+def _content(case: Case, defaults: Mapping) -> str:
+    """What a row computes: its check, its parameters with the plugin's defaults filled
+    in, its inputs and N (two rows of one content are one row)."""
+    params = {**defaults.get(case.plugin, {}), **case.params}
+    return repr((case.plugin, case.check, sorted(params.items(), key=str),
+                 sorted(case.inputs.items(), key=str), case.n))
+
+
 def build_cases() -> list[Case]:
-    """The whole table, in report order; a generic row the tables above also write
-    appears once."""
+    """The whole table, in report order; a generic row that a table above also writes
+    (by name, or by content: ``phong`` at its defaults is the p=30 row) appears once,
+    as that table's row."""
+    from mi_local.registry import plugin_classes
+
+    defaults = {cls.NAME: {p.name: p.default for p in cls.PARAMS if p.xml}
+                for cls in plugin_classes()}
     ordered = _near_delta() + _geometry() + _interface() + _absorption() + _dispersion() \
         + _lights() + _nonfinite() + _generic() + _renders()
     seen: set[str] = set()
     unique = []
     for case in ordered:
-        if case.id not in seen:
-            seen.add(case.id)
+        keys = {case.id, _content(case, defaults)}
+        if not keys & seen:
+            seen |= keys
             unique.append(case)
     return unique
 
