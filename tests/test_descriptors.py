@@ -191,3 +191,18 @@ def test_opaque_floats_stay_opaque_after_update():
             if p.opaque and isinstance(value, mi.Float):
                 assert dr.is_jit_v(value) and value.state == dr.VarState.Evaluated, \
                     (cls.NAME, p.name)
+
+
+def test_the_table_commands_print_the_generated_tables(capsys):
+    """``python -m mi_local.registry --markdown`` / ``--rst NAME``, as the README and the
+    test messages tell a contributor to run them."""
+    from mi_local.descriptor import markdown_table
+    from mi_local.registry import main
+
+    assert main(["--markdown"]) == 0
+    assert capsys.readouterr().out.strip() == markdown_table(CLASSES)
+    assert main(["--rst", "lambert"]) == 0
+    assert capsys.readouterr().out.strip() == rst_table(BY_NAME["lambert"])
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--rst", "nosuch"])
+    assert exit_info.value.code == 2 and "nosuch" in capsys.readouterr().err
