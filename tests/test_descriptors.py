@@ -1,0 +1,208 @@
+"""The plugin descriptors (``PARAMS`` and the traits, mi_local/descriptor.py) against what
+the plugins do and what the documentation says, for every registered plugin.
+
+* each module docstring's parameter table is the one its ``PARAMS`` generate;
+* each README row of the plugin table is the generated row (a plugin the README
+  does not list yet is reported with the command that prints its row, not failed);
+* ``traverse`` puts exactly the declared parameters with the declared flags;
+* every declared re-check refuses NaN (and a negative value where the range
+  starts at 0) set through ``params.update()``, naming the parameter;
+* ``to_string`` names every parameter a plugin holds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import math
+import warnings
+from pathlib import Path
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+
+import mi_local
+from mi_local.descriptor import params_of, readme_problems, readme_rows, rst_table
+from mi_local.params import ParameterError
+from mi_local.registry import plugin_classes
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+CLASSES = plugin_classes()
+BY_NAME = {cls.NAME: cls for cls in CLASSES}
+VARIANTS = ["scalar_rgb", "llvm_ad_rgb", "llvm_ad_spectral"]
+
+
+def by_plugin(kinds=("bsdf", "emitter", "integrator")):
+    return pytest.mark.parametrize("cls", [pytest.param(c, id=c.NAME) for c in CLASSES
+                                           if c.KIND in kinds])
+
+
+@pytest.fixture(params=VARIANTS)
+def each_variant(request):
+    mi_local.register(request.param)
+    yield request.param
+    mi_local.register("llvm_ad_rgb")
+
+
+@by_plugin()
+def test_docstring_table_is_generated_from_params(cls):
+    doc = importlib.import_module(cls.__module__).__doc__
+    table = rst_table(cls)
+    assert table in doc, (
+        f"{cls.__module__}'s parameter table differs from its PARAMS; print the table with "
+        f"`python -m mi_local.registry --rst {cls.NAME}` and paste it into the docstring")
+
+
+def test_readme_plugin_rows_are_the_generated_ones():
+    """A stale row fails; a plugin not listed yet is reported (how to add it), not failed."""
+    text = README.read_text()
+    assert readme_rows(text), "README.md has no plugin table"
+    stale, missing = readme_problems(text, CLASSES)
+    assert not stale, (f"README's rows of {', '.join(stale)} are stale; regenerate the table "
+                       "with `python -m mi_local.registry --markdown`")
+    if missing:
+        warnings.warn(f"README.md does not list {', '.join(missing)}: add the rows that "
+                      "`python -m mi_local.registry --markdown` prints", stacklevel=1)
+
+
+def test_a_stale_readme_row_is_seen():
+    """The row comparison can fail: a changed default gives another row; a plugin that is
+    not listed is missing, not stale."""
+    cls = BY_NAME["lambert"]
+    changed = type("Lambert", (cls,), {"PARAMS": (
+        dataclasses.replace(params_of(cls)[0], default=0.25),), "__module__": cls.__module__})
+    text = README.read_text()
+    stale, missing = readme_problems(text, [changed if c is cls else c for c in CLASSES])
+    assert stale == ["lambert"] and "lambert" not in missing
+    unlisted = type("Lambert9", (cls,), {"NAME": "lambert9"})
+    stale, missing = readme_problems(text, [*CLASSES, unlisted])
+    assert not stale and "lambert9" in missing
+
+
+def _flags_of(plugin) -> dict[str, int]:
+    """Traversed key -> flags, with a texture's keys folded onto its parameter."""
+    class Flags(mi.TraversalCallback):
+        def __init__(self):
+            mi.TraversalCallback.__init__(self)
+            self.found = {}
+
+        def put(self, name, value, flags, cpptype=None):
+            self.found[name] = int(flags)
+
+    callback = Flags()
+    plugin.traverse(callback)
+    return callback.found
+
+
+@by_plugin()
+def test_traverse_puts_the_declared_parameters_with_their_flags(each_variant, cls):
+    for desc in [cls.example(), *cls.variations()]:
+        plugin = mi.load_dict(desc)
+        found = _flags_of(plugin)
+        declared = {p.name: int(p.traverse_flags()) for p in params_of(cls)
+                    if p.traversed and getattr(plugin, p.attribute, None) is not None}
+        assert found == declared, (cls.NAME, desc)
+
+
+def _bad_values(p) -> list[float]:
+    lo = p.bounds()[0]
+    return [math.nan] + ([-1.0] if lo is not None and lo >= 0 else [])
+
+
+def _set_scalar(params, key: str, value: float) -> None:
+    old = params[key]
+    arr = np.array(old, dtype=np.float64)
+    params[key] = type(old)(*np.full(arr.shape[0], value)) if arr.ndim > 1 else type(old)(value)
+
+
+def _scalar_keys(params, name: str) -> list[str]:
+    """The traversed float keys of parameter ``name`` (its own, or its texture's ``.value``)."""
+    keys = [k for k in params.keys() if k == name or k == f"{name}.value"]
+    return [k for k in keys if np.ravel(np.array(params[k], dtype=np.float64)).size <= 3]
+
+
+@by_plugin(("bsdf", "emitter", "integrator"))
+def test_every_recheck_refuses_bad_updates(each_variant, cls):
+    """NaN (and -1 for a parameter >= 0) through params.update() is refused naming it;
+    ``lambert``'s reflectance among them (it was accepted when its re-check was ``pass``)."""
+    checked = 0
+    for p in params_of(cls):
+        if not (p.recheck and p.traversed and p.kind in ("float", "texture", "spectrum")):
+            continue
+        plugin = mi.load_dict(cls.example())
+        params = mi.traverse(plugin)
+        for key in _scalar_keys(params, p.name):
+            for bad in _bad_values(p):
+                if bad < 0 and p.kind == "spectrum" and mi.is_spectral:
+                    continue  # a spectral illuminant's values are not its parameters
+                params = mi.traverse(mi.load_dict(cls.example()))
+                _set_scalar(params, key, bad)
+                with pytest.raises(ParameterError, match=p.name):
+                    params.update()
+                checked += 1
+    if any(p.recheck for p in params_of(cls)):
+        assert checked or mi.is_spectral, cls.NAME
+
+
+def test_lambert_refuses_a_negative_reflectance_on_update(each_variant):
+    bsdf = mi.load_dict({"type": "lambert", "reflectance": 0.3})
+    params = mi.traverse(bsdf)
+    params["reflectance.value"] = type(params["reflectance.value"])(-0.5)
+    with pytest.raises(ParameterError, match="lambert: parameter 'reflectance' must be non-neg"):
+        params.update()
+
+
+@by_plugin()
+def test_to_string_names_every_held_parameter(cls):
+    mi_local.register("llvm_ad_rgb")
+    plugin = mi.load_dict(cls.example())
+    text = str(plugin)
+    for p in params_of(cls):
+        if getattr(plugin, p.attribute, None) is not None:
+            assert f"{p.name}=" in text, (cls.NAME, p.name, text)
+
+
+@by_plugin(("bsdf",))
+def test_traits_are_stated(cls):
+    assert cls.SIDES in ("one", "two")
+    assert cls.REFLECTS or cls.TRANSMITS
+    mi_local.register("llvm_ad_rgb")
+    flags = int(mi.load_dict(cls.example()).flags())
+    transmits = bool(flags & int(mi.BSDFFlags.Transmission))
+    assert transmits == cls.TRANSMITS, cls.NAME
+    assert bool(flags & int(mi.BSDFFlags.BackSide)) == (cls.SIDES == "two"), cls.NAME
+    if cls.TWIN is not None:
+        for ours in {**cls.TWIN.params, **cls.TWIN.when}:
+            assert ours in {p.name for p in params_of(cls)}, (cls.NAME, ours)
+        mi.load_dict(cls.TWIN.builtin(cls.TWIN.ours(cls.NAME)))  # a valid built-in
+        mi.load_dict(cls.TWIN.ours(cls.NAME))
+
+
+def test_opaque_floats_stay_opaque_after_update():
+    mi_local.register("llvm_ad_rgb")
+    for cls in CLASSES:
+        plugin = mi.load_dict(cls.example())
+        params = mi.traverse(plugin)
+        params.update()
+        for p in params_of(cls):
+            value = getattr(plugin, p.attribute, None)
+            if p.opaque and isinstance(value, mi.Float):
+                assert dr.is_jit_v(value) and value.state == dr.VarState.Evaluated, \
+                    (cls.NAME, p.name)
+
+
+def test_the_table_commands_print_the_generated_tables(capsys):
+    """``python -m mi_local.registry --markdown`` / ``--rst NAME``, as the README and the
+    test messages tell a contributor to run them."""
+    from mi_local.descriptor import markdown_table
+    from mi_local.registry import main
+
+    assert main(["--markdown"]) == 0
+    assert capsys.readouterr().out.strip() == markdown_table(CLASSES)
+    assert main(["--rst", "lambert"]) == 0
+    assert capsys.readouterr().out.strip() == rst_table(BY_NAME["lambert"])
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--rst", "nosuch"])
+    assert exit_info.value.code == 2 and "nosuch" in capsys.readouterr().err
