@@ -5,6 +5,7 @@
     mi-local stability [--quick] [--out DIR]                        (mi_local.stability)
     mi-local convert SCENE.obj [--to physical|empirical] [--mapping fit|walter|blender]
                      [--out DIR]                                    (mi_local.convert)
+    mi-local plugins [--markdown | --rst NAME]    the registered plugins, from their PARAMS
 
 Bad input (a missing file, malformed XML, an unknown plugin, a bad parameter or
 flag) is answered with one line on stderr that names the file and the
@@ -132,6 +133,16 @@ def build_parser() -> argparse.ArgumentParser:
     add_debug_flag(r)
     r.set_defaults(func=cmd_render)
 
+    pl = sub.add_parser("plugins", help="list the registered plugins, or print their tables "
+                        "(generated from each plugin's PARAMS and traits)")
+    table = pl.add_mutually_exclusive_group()
+    table.add_argument("--markdown", action="store_true",
+                       help="print the README's plugin table")
+    table.add_argument("--rst", metavar="NAME",
+                       help="print the parameter table of plugin NAME's docstring")
+    add_debug_flag(pl)
+    pl.set_defaults(func=cmd_plugins)
+
     # the report and stability commands live beside the code they drive; each
     # add_*_command(subparsers) adds one subcommand whose args.func runs it
     from mi_local.convert.cli import add_convert_command
@@ -141,6 +152,25 @@ def build_parser() -> argparse.ArgumentParser:
     for add_command in (add_report_command, add_stability_command, add_convert_command):
         add_command(sub)
     return parser
+
+
+def cmd_plugins(args) -> int:
+    from mi_local import registry
+    from mi_local.descriptor import markdown_table, rst_table
+
+    classes = registry.plugin_classes()
+    if args.markdown:
+        print(markdown_table(classes))
+    elif args.rst:
+        try:
+            print(rst_table(registry.plugin_class(args.rst)))
+        except KeyError as err:
+            raise UsageError(f"mi-local plugins --rst: {err.args[0]}") from None
+    else:
+        width = max(len(c.NAME) for c in classes)
+        for c in classes:
+            print(f"{c.NAME:<{width}}  {c.KIND:<10}  {c.__module__}")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -13,7 +13,7 @@ declaration alone, the base class
 
 and the documentation and the tests read it too: the docstring's parameter
 table (:func:`rst_table`, checked by tests/test_registry.py), the README's plugin
-table (:func:`markdown_table`, ``python -m mi_local.registry --markdown``), and
+table (:func:`markdown_table`, ``mi-local plugins --markdown``), and
 the variant, texture, gradient, stability and benchmark coverage, which iterate
 over the registered plugins.
 
@@ -388,7 +388,7 @@ def readme_problems(text: str, classes) -> tuple[list[str], list[str]]:
 
 
 def markdown_table(classes) -> str:
-    """The README's plugin table (``python -m mi_local.registry --markdown``)."""
+    """The README's plugin table (``mi-local plugins --markdown``)."""
     return "\n".join([MARKDOWN_HEADER, *(markdown_row(c) for c in classes)])
 
 

@@ -62,30 +62,3 @@ def plugin_class(name: str) -> type[Plugin]:
 def plugins_of_kind(kind: str) -> list[type[Plugin]]:
     """The plugin classes of one family: "bsdf", "emitter" or "integrator"."""
     return [cls for cls in plugin_classes() if cls.KIND == kind]
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m mi_local.registry --markdown``: the README's plugin table;
-    ``--rst NAME``: the parameter table of NAME's docstring."""
-    import argparse
-
-    from mi_local.descriptor import markdown_table, rst_table
-
-    parser = argparse.ArgumentParser(prog="python -m mi_local.registry",
-                                     description=main.__doc__.split(";")[0])
-    group = parser.add_mutually_exclusive_group(required=True)
-    group.add_argument("--markdown", action="store_true", help="print the README's plugin table")
-    group.add_argument("--rst", metavar="NAME", help="print NAME's docstring parameter table")
-    args = parser.parse_args(argv)
-    if args.markdown:
-        print(markdown_table(plugin_classes()))
-    else:
-        try:
-            print(rst_table(plugin_class(args.rst)))
-        except KeyError as err:
-            parser.error(str(err.args[0]))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -52,7 +52,7 @@ def test_docstring_table_is_generated_from_params(cls):
     table = rst_table(cls)
     assert table in doc, (
         f"{cls.__module__}'s parameter table differs from its PARAMS; print the table with "
-        f"`python -m mi_local.registry --rst {cls.NAME}` and paste it into the docstring")
+        f"`mi-local plugins --rst {cls.NAME}` and paste it into the docstring")
 
 
 def test_readme_plugin_rows_are_the_generated_ones():
@@ -61,10 +61,10 @@ def test_readme_plugin_rows_are_the_generated_ones():
     assert readme_rows(text), "README.md has no plugin table"
     stale, missing = readme_problems(text, CLASSES)
     assert not stale, (f"README's rows of {', '.join(stale)} are stale; regenerate the table "
-                       "with `python -m mi_local.registry --markdown`")
+                       "with `mi-local plugins --markdown`")
     if missing:
         warnings.warn(f"README.md does not list {', '.join(missing)}: add the rows that "
-                      "`python -m mi_local.registry --markdown` prints", stacklevel=1)
+                      "`mi-local plugins --markdown` prints", stacklevel=1)
 
 
 def test_a_stale_readme_row_is_seen():
@@ -194,15 +194,18 @@ def test_opaque_floats_stay_opaque_after_update():
 
 
 def test_the_table_commands_print_the_generated_tables(capsys):
-    """``python -m mi_local.registry --markdown`` / ``--rst NAME``, as the README and the
-    test messages tell a contributor to run them."""
+    """``mi-local plugins --markdown`` / ``--rst NAME``, as the README and the test
+    messages tell a contributor to run them."""
+    from mi_local.cli import main
     from mi_local.descriptor import markdown_table
-    from mi_local.registry import main
 
-    assert main(["--markdown"]) == 0
+    assert main(["plugins", "--markdown"]) == 0
     assert capsys.readouterr().out.strip() == markdown_table(CLASSES)
-    assert main(["--rst", "lambert"]) == 0
+    assert main(["plugins", "--rst", "lambert"]) == 0
     assert capsys.readouterr().out.strip() == rst_table(BY_NAME["lambert"])
-    with pytest.raises(SystemExit) as exit_info:
-        main(["--rst", "nosuch"])
-    assert exit_info.value.code == 2 and "nosuch" in capsys.readouterr().err
+    assert main(["plugins"]) == 0
+    listed = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in listed] == [c.NAME for c in CLASSES]
+    assert main(["plugins", "--rst", "nosuch"]) == 2
+    err = capsys.readouterr().err
+    assert "nosuch" in err and len(err.strip().splitlines()) == 1
