@@ -9,7 +9,10 @@ straight into ``results.json``. Non-finite pixels are not silently dropped:
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import math
+from collections import OrderedDict
 
 import numpy as np
 
@@ -76,8 +79,7 @@ def nonfinite_count(x) -> int:
 
 def flip(x, ref) -> tuple[float, np.ndarray]:
     """(mean HDR-FLIP, per-pixel FLIP map) of linear images, via flip-evaluator."""
-    import flip_evaluator
-
+    flip_evaluator = _flip_evaluator()
     x, ref = _pair(x, ref)
     if x.ndim == 2:
         x, ref = x[..., None].repeat(3, -1), ref[..., None].repeat(3, -1)
@@ -85,8 +87,53 @@ def flip(x, ref) -> tuple[float, np.ndarray]:
     ref = np.ascontiguousarray(np.clip(np.nan_to_num(ref[..., :3]), 0, None), dtype=np.float32)
     if not ref.any() and not x.any():  # FLIP's exposure search fails on two black images
         return 0.0, np.zeros(x.shape[:2], np.float32)
-    fmap, mean, _ = flip_evaluator.evaluate(ref, x, "HDR", applyMagma=False)
-    return float(mean), np.asarray(fmap, dtype=np.float32).reshape(x.shape[:2])
+    key = _flip_key(x, ref)
+    hit = _FLIPS.get(key)
+    if hit is None:
+        fmap, mean, _ = flip_evaluator.evaluate(ref, x, "HDR", applyMagma=False)
+        hit = float(mean), np.asarray(fmap, dtype=np.float32).reshape(x.shape[:2])
+        _FLIPS[key] = hit
+        while len(_FLIPS) > FLIP_MEMO:
+            _FLIPS.popitem(last=False)
+    else:
+        _FLIPS.move_to_end(key)
+    return hit[0], hit[1].copy()
+
+
+@functools.cache
+def _flip_evaluator():
+    """flip-evaluator, its OpenMP runtime (a private libgomp in its wheel) on one thread:
+    for the report's small images its threads' spin-waits cost 15x the CPU time of the
+    work on a loaded 2-core machine (measured: 543 ms against 33 ms for one 64 x 64
+    image), and one thread gives bit-identical maps."""
+    import ctypes
+    import glob
+    import os
+
+    import flip_evaluator
+
+    libs = os.path.join(os.path.dirname(flip_evaluator.__file__), "..", "flip_evaluator.libs")
+    for lib in glob.glob(os.path.join(libs, "libgomp*")):
+        try:
+            ctypes.CDLL(lib).omp_set_num_threads(1)
+        except (OSError, AttributeError):  # another build of the wheel: leave it as it is
+            pass
+    return flip_evaluator
+
+
+#: FLIPs kept, by their inputs' bytes: the report asks for a pair's converged FLIP twice
+#: (its metrics, then its viewer's per-pixel map), and HDR-FLIP is the costliest metric
+#: (a fifth of a second for a 64 x 64 image, mostly its filters)
+FLIP_MEMO = 64
+_FLIPS: OrderedDict[bytes, tuple[float, np.ndarray]] = OrderedDict()
+
+
+def _flip_key(x: np.ndarray, ref: np.ndarray) -> bytes:
+    h = hashlib.blake2b(digest_size=20)
+    for a in (x, ref):
+        h.update(repr(a.shape).encode())
+        h.update(a.tobytes())
+    return h.digest()
 
 
 def compare(x, ref, *, with_flip: bool = True) -> dict[str, object]:

@@ -53,3 +53,49 @@ def test_compare_reports_nonfinite():
 def test_shape_mismatch_is_an_error():
     with pytest.raises(ValueError):
         metrics.relmse(np.zeros((2, 2, 3)), np.zeros((2, 3, 3)))
+
+
+def test_flip_is_remembered_by_its_inputs(monkeypatch):
+    """The same two images give FLIP once (the report asks twice: metrics and viewer);
+    a caller changing the returned map changes nothing later, other inputs are new."""
+    rng = np.random.default_rng(1)
+    a, b = (rng.random((16, 16, 3)).astype(np.float32) for _ in range(2))
+    fe = metrics._flip_evaluator()
+    calls = []
+    evaluate = fe.evaluate
+    monkeypatch.setattr(fe, "evaluate", lambda *args, **kw: calls.append(1) or evaluate(*args, **kw))
+    metrics._FLIPS.clear()
+    v1, m1 = metrics.flip(a, b)
+    m1[:] = -1.0
+    v2, m2 = metrics.flip(a, b)
+    assert len(calls) == 1 and v1 == v2 and (m2 >= 0).all()
+    metrics.flip(a, b * 1.5)
+    assert len(calls) == 2
+    for k in range(metrics.FLIP_MEMO + 3):  # bounded
+        metrics.flip(a, b + k)
+    assert len(metrics._FLIPS) == metrics.FLIP_MEMO
+
+
+def test_flip_runs_its_openmp_on_one_thread():
+    """flip-evaluator's private libgomp runs one thread (its spin-waits cost 15x the work
+    on a loaded machine), and the maps are the same as with several threads."""
+    import ctypes
+    import glob
+    import os
+
+    fe = metrics._flip_evaluator()
+    libs = glob.glob(os.path.join(os.path.dirname(fe.__file__), "..", "flip_evaluator.libs",
+                                  "libgomp*"))
+    if not libs:
+        pytest.skip("this flip-evaluator build has no private libgomp")
+    gomp = ctypes.CDLL(libs[0])
+    assert gomp.omp_get_max_threads() == 1
+    rng = np.random.default_rng(2)
+    a, b = (rng.random((32, 32, 3)).astype(np.float32) for _ in range(2))
+    one = fe.evaluate(b, a, "HDR", applyMagma=False)
+    gomp.omp_set_num_threads(2)
+    try:
+        two = fe.evaluate(b, a, "HDR", applyMagma=False)
+    finally:
+        gomp.omp_set_num_threads(1)
+    assert one[1] == two[1] and np.array_equal(np.asarray(one[0]), np.asarray(two[0]))

@@ -383,6 +383,36 @@ def test_identical_models_with_timing_noise_tie():
     assert "empirical" in {r["winner"] for r in b["equal_time"]}
 
 
+def test_ladder_warm_up_only_where_it_is_cold(tmp_path, monkeypatch):
+    """Each setup's first seed starts with an untimed 1-spp warm-up pass; a later seed
+    only where the parameters changed since the last seed's passes."""
+    from mi_local.experiments import lambert_vs_diffuse
+    from mi_local.study import runner as runner_mod
+    from mi_local.study.runner import WARM_SEED, Runner
+    from mi_local.study.spec import BUDGETS, Group, Pair, Setup
+
+    warm = []
+    render_once = runner_mod.render_once
+    monkeypatch.setattr(runner_mod, "render_once", lambda scene, spp, seed, *a: (
+        warm.append(seed) if seed == WARM_SEED else None) or render_once(scene, spp, seed, *a))
+    exp = lambert_vs_diffuse.spec(BUDGETS["tiny"])
+    exp.brdf = []
+    seeds = exp.groups[0].seed_count(BUDGETS["tiny"])
+    runner = Runner(BUDGETS["tiny"], RenderCache(tmp_path, enabled=False), progress=False)
+    runner.run(exp)
+    assert seeds > 1 and len(warm) == 2  # seed 0 of each side, none of the later seeds
+    # a sweep: the second pair's parameters change, so its first seed warms up again
+    lam = {"type": "lambert", "reflectance": 0.5}
+    pairs = [Pair(f"r={r}", Setup("lambert", overrides={"material": lam},
+                                  params={"reflectance": r}),
+                  Setup("diffuse", overrides={"material": {**lam, "type": "diffuse"}},
+                        params={"reflectance": r})) for r in (0.3, 0.6)]
+    exp.groups = [Group("sweep", "sweep", pairs)]
+    warm.clear()
+    Runner(BUDGETS["tiny"], RenderCache(tmp_path / "b", enabled=False), progress=False).run(exp)
+    assert len(warm) == 4
+
+
 def test_time_to_target_goes_through_spp():
     """A ladder's time is per-pass + per-sample cost; the time to 1% is where the spp
     fit meets 1%, costed by that model (not a time slope bent by the passes' overhead)."""

@@ -13,7 +13,8 @@ which sweeps, which BRDF-space plots. The measuring happens here, once:
   rendered once;
 * **timing**: the two ladders of a pair are rendered pass by pass in turn
   (A B A B ..., B first for odd seeds), so drift and load hit both alike; each
-  ladder starts with an untimed warm-up pass; every pass is repeated until its
+  ladder starts with an untimed warm-up pass (a later seed's ladder only where
+  the parameters changed since the last seed's); every pass is repeated until its
   timing covers ``min_timing`` seconds of work (as ``timeit.autorange`` does)
   and its time is the mean over the repeats (each repeat is the same render,
   with the same seed and pixels);
@@ -257,20 +258,22 @@ class Runner:
         self.compile_seconds[job.structure_key] = seconds
         self.lighting_seconds[job.structure_key] = lighting
 
-    def _apply(self, job: Job, scene) -> None:
-        """Set the setup's parameters in place; only what changed, then one update()."""
+    def _apply(self, job: Job, scene) -> bool:
+        """Set the setup's parameters in place; only what changed, then one update().
+        True when something changed."""
         import mitsuba as mi
 
         current = self._current.setdefault(job.structure_key, {})
         wanted = dict(job.setup.params)
         if wanted == current:
-            return
+            return False
         params = mi.traverse(scene)
         for name, value in wanted.items():
             if current.get(name) != value:
                 params[scenes.param_key(params, name, job.setup.label)] = value
         params.update()
         self._current[job.structure_key] = wanted
+        return True
 
     def render(self, job: Job) -> tuple[np.ndarray, dict]:
         """A converged image (one render at ``ref_spp``, in bounded passes)."""
@@ -310,10 +313,11 @@ class Runner:
         if todo[0].seed % 2:
             todo.reverse()  # B A for odd seeds: neither side always goes first
         b = self.budget
-        for job in todo:  # the untimed warm-up pass of each ladder's kernel
+        for job in todo:  # an untimed warm-up pass; a later seed's only where the
+            # parameters changed (else the last seed's passes left the kernel warm)
             scene = self._scene(job)
-            self._apply(job, scene)
-            render_once(scene, 1, WARM_SEED)
+            if self._apply(job, scene) or job.seed == 0:
+                render_once(scene, 1, WARM_SEED)
         states = [{"acc": None, "done": 0, "t": 0.0, "rungs": [], "times": [], "pass": [],
                    "repeats": [], "timed": []} for _ in todo]
         for i, spp in enumerate(b.passes()):
