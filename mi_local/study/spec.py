@@ -28,7 +28,10 @@ class Budget:
     albedo_samples: int
     full: bool = False
     seeds: int = 3  # independent progressive ladders per setup
-    min_timing: float = 0.02  # seconds of work per timing (a pass is repeated until it is)
+    #: seconds of work per timing (a pass is repeated until it is): 5 ms, enough for the
+    #: clock; the K seeds' timings of each pass give the speed ratio and its interval
+    #: (repeating passes to 20 ms of work cost hundreds of renders of the quick report)
+    min_timing: float = 0.005
 
     def ladder(self) -> list[int]:
         """The rungs' spp: 1, 2, 4, ..., ladder_max."""
@@ -45,12 +48,8 @@ class Budget:
 
 
 BUDGETS: dict[str, Budget] = {
-    "tiny": Budget("tiny", 24, 64, 16, (24, 8, 8), 48, 1 << 12, seeds=3, min_timing=0.005),
-    # quick: a pass is timed alone unless it takes under 5 ms (the K seeds' timings of each
-    # pass give the speed ratio and its interval; repeating passes to 20 ms of work cost
-    # hundreds of renders of the report's 3 minutes)
-    "quick": Budget("quick", 64, 512, 64, (48, 16, 16), 96, 1 << 16, seeds=3,
-                    min_timing=0.005),
+    "tiny": Budget("tiny", 24, 64, 16, (24, 8, 8), 48, 1 << 12, seeds=3),
+    "quick": Budget("quick", 64, 512, 64, (48, 16, 16), 96, 1 << 16, seeds=3),
     # full: 6 seeds of a ladder to 128 spp. The converged images hold 4x the top rung's
     # samples: their noise no longer enters the squared bias (two independent halves),
     # only its interval (1024 spp, 8 seeds and a sixth exponent in phong_vs_microfacet
