@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -435,6 +436,12 @@ def test_budget_passes_build_the_ladder():
 
     for b in BUDGETS.values():
         assert list(np.cumsum(b.passes())) == b.ladder()
+        assert b.ladder()[0] == 1 and b.ladder()[-1] == b.ladder_max
+    assert BUDGETS["quick"].ladder() == [1, 4, 16, 64] and BUDGETS["quick"].passes() == [
+        1, 3, 12, 48]
+    assert BUDGETS["full"].ladder() == [1, 2, 4, 8, 16, 32, 64, 128]
+    with pytest.raises(ValueError, match="not a power of its rung 4"):
+        replace(BUDGETS["quick"], ladder_max=32).ladder()
     assert BUDGETS["quick"].seeds >= 3 and BUDGETS["full"].seeds >= 6
 
 

@@ -22,7 +22,7 @@ class Budget:
     name: str
     res: int  # image width = height
     ref_spp: int  # converged images (both sides of a pair)
-    ladder_max: int  # convergence ladder 1, 2, 4, ..., ladder_max
+    ladder_max: int  # convergence ladder 1, rung, rung^2, ..., ladder_max
     fit_grid: tuple[int, int, int]  # Rusinkiewicz grid of the mapping fit
     fit_alphas: int
     albedo_samples: int
@@ -32,10 +32,18 @@ class Budget:
     #: clock; the K seeds' timings of each pass give the speed ratio and its interval
     #: (repeating passes to 20 ms of work cost hundreds of renders of the quick report)
     min_timing: float = 0.005
+    #: the ladder's spp ratio from rung to rung: 2 gives 1, 2, 4, ...; quick's 4 (1, 4, 16,
+    #: 64) renders 4 passes per seed instead of 7, at small images where a pass costs
+    #: about its fixed per-render overhead (tracing the integrator and plugins)
+    rung: int = 2
 
     def ladder(self) -> list[int]:
-        """The rungs' spp: 1, 2, 4, ..., ladder_max."""
-        return [2**k for k in range(int(math.log2(self.ladder_max)) + 1)]
+        """The rungs' spp: 1, rung, rung^2, ..., ladder_max."""
+        n = round(math.log(self.ladder_max, self.rung))
+        if self.rung**n != self.ladder_max:
+            raise ValueError(f"budget {self.name}: ladder_max {self.ladder_max} is not a power "
+                             f"of its rung {self.rung}")
+        return [self.rung**k for k in range(n + 1)]
 
     def half_spp(self) -> int:
         """spp of each of a converged image's two independent halves (ref_spp in all)."""
@@ -49,7 +57,7 @@ class Budget:
 
 BUDGETS: dict[str, Budget] = {
     "tiny": Budget("tiny", 24, 64, 16, (24, 8, 8), 48, 1 << 12, seeds=3),
-    "quick": Budget("quick", 64, 512, 64, (48, 16, 16), 96, 1 << 16, seeds=3),
+    "quick": Budget("quick", 64, 512, 64, (48, 16, 16), 96, 1 << 16, seeds=3, rung=4),
     # full: 6 seeds of a ladder to 128 spp. The converged images hold 4x the top rung's
     # samples: their noise no longer enters the squared bias (two independent halves),
     # only its interval (1024 spp, 8 seeds and a sixth exponent in phong_vs_microfacet
