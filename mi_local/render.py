@@ -3,7 +3,9 @@
 ``mi.render`` is lazy: the clock is read only after ``dr.eval`` and
 ``dr.sync_thread()``. A long render is split into passes of equal spp with
 distinct seeds and averaged, which gives the same estimator (every pass is an
-unbiased image) and lets a progress bar move. The first render of a scene pays
+unbiased image) and lets a progress bar move. :func:`timed` is the one clock: the
+report's passes, the benchmarks' renders and optimisation steps, the prism's
+renders all read it. The first render of a scene pays
 for tracing and compiling the kernel; its extra cost over a warm render is
 reported as ``compile_seconds``, apart from the render time, and always
 estimated by :func:`compile_overhead`.
@@ -13,7 +15,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import drjit as dr
 import mitsuba as mi
@@ -34,6 +38,18 @@ class RenderResult:
         return max(self.seconds - self.compile_seconds, 0.0)
 
 
+T = TypeVar("T")
+
+
+def timed(work: Callable[[], T]) -> tuple[T, float]:
+    """(``work()``, its wall seconds): the clock stops after ``dr.sync_thread()``, so the
+    kernels ``work`` launched are finished. Every timing of a render goes through here."""
+    t0 = time.perf_counter()
+    result = work()
+    dr.sync_thread()
+    return result, time.perf_counter() - t0
+
+
 def pass_seed(seed: int, index: int) -> int:
     """A distinct 32-bit seed per pass (pass 0 keeps ``seed``)."""
     return (seed + index * 0x9E3779B1) & 0xFFFFFFFF
@@ -47,17 +63,19 @@ def render_once(scene: mi.Scene, spp: int, seed: int, sensor: int = 0) -> np.nda
     return np.array(img, dtype=np.float32)
 
 
+def timed_once(scene: mi.Scene, spp: int, seed: int, sensor: int = 0) -> tuple[np.ndarray, float]:
+    """(image, seconds) of one :func:`render_once`."""
+    return timed(lambda: render_once(scene, spp, seed, sensor))
+
+
 def timed_pass(scene: mi.Scene, spp: int, seed: int, min_seconds: float,
                max_repeats: int = 64) -> tuple[np.ndarray, float, int, float]:
     """(image, seconds per render, repeats, seconds timed): ``render_once`` repeated until
     the timed work reaches ``min_seconds`` (at most ``max_repeats`` times)."""
-    t0 = time.perf_counter()
-    img = render_once(scene, spp, seed)
-    total, n = time.perf_counter() - t0, 1
+    img, total = timed_once(scene, spp, seed)
+    n = 1
     while total < min_seconds and n < max_repeats:
-        t0 = time.perf_counter()
-        render_once(scene, spp, seed)
-        total += time.perf_counter() - t0
+        total += timed_once(scene, spp, seed)[1]
         n += 1
     return img, total / n, n, total
 
@@ -70,12 +88,8 @@ def compile_overhead(first: float, warm: float, first_spp: float = 1, warm_spp: 
 
 def warm_up(scene: mi.Scene, seed: int = 0, sensor: int = 0) -> float:
     """Trace and compile ``scene``'s kernel (two 1-spp renders); returns its compile seconds."""
-    t0 = time.perf_counter()
-    render_once(scene, 1, seed, sensor)
-    first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    render_once(scene, 1, seed, sensor)
-    return compile_overhead(first, time.perf_counter() - t0)
+    first = timed_once(scene, 1, seed, sensor)[1]
+    return compile_overhead(first, timed_once(scene, 1, seed, sensor)[1])
 
 
 def render(
@@ -98,9 +112,8 @@ def render(
     t_start = time.perf_counter()
     done = 0
     for i, chunk in enumerate(chunks):
-        t0 = time.perf_counter()
-        img = render_once(scene, chunk, pass_seed(seed, i), sensor)
-        times.append(time.perf_counter() - t0)
+        img, seconds = timed_once(scene, chunk, pass_seed(seed, i), sensor)
+        times.append(seconds)
         total = img * chunk if total is None else total + img * chunk
         done += chunk
         if progress is not None:
@@ -121,7 +134,6 @@ def timed_render(scene: mi.Scene, spp: int, seed: int = 0, *, sensor: int = 0,
     compile_seconds = warm_up(scene, seed, sensor)
     best, img = math.inf, None
     for _ in range(max(1, repeats)):
-        t0 = time.perf_counter()
-        img = render_once(scene, spp, seed, sensor)
-        best = min(best, time.perf_counter() - t0)
+        img, seconds = timed_once(scene, spp, seed, sensor)
+        best = min(best, seconds)
     return img, best, compile_seconds

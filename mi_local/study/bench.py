@@ -25,7 +25,7 @@ from pathlib import Path
 
 from mi_local._cliutil import Parser, UsageError, add_debug_flag, run
 from mi_local.io import write_json
-from mi_local.render import render_once, warm_up
+from mi_local.render import timed, timed_once, warm_up
 from mi_local.study.scenes import load_setup
 from mi_local.study.spec import Pair
 
@@ -42,9 +42,7 @@ def measure(pairs: Sequence[Pair], res: int, spp: int, repeats: int,
         best = {"ours": math.inf, "builtin": math.inf}
         for _ in range(repeats):
             for key, scene in scenes.items():
-                t0 = time.perf_counter()
-                render_once(scene, spp, 0)
-                best[key] = min(best[key], time.perf_counter() - t0)
+                best[key] = min(best[key], timed_once(scene, spp, 0)[1])
         ratio = best["ours"] / best["builtin"]
         # whitted's per-vertex (per-face) lighting pass, inside each render: shown apart
         pass_s = getattr(ours.integrator(), "vertex_pass_seconds", None)
@@ -66,12 +64,13 @@ def _step_seconds(scene, key: str, spp: int, seed: int) -> float:
     import mitsuba as mi
 
     params = mi.traverse(scene)
-    t0 = time.perf_counter()
-    img = mi.render(scene, params, spp=spp, seed=seed)
-    dr.backward(dr.mean(img, axis=None))
-    dr.eval(dr.grad(params[key]))
-    dr.sync_thread()
-    seconds = time.perf_counter() - t0
+
+    def step() -> None:
+        img = mi.render(scene, params, spp=spp, seed=seed)
+        dr.backward(dr.mean(img, axis=None))
+        dr.eval(dr.grad(params[key]))
+
+    _, seconds = timed(step)
     dr.set_grad(params[key], 0.0)
     return seconds
 
@@ -97,9 +96,7 @@ def measure_steps(steps: Sequence[tuple[Pair, str, str]], res: int, spp: int, re
         best = {f"{side}_{kind}": math.inf for side in sides for kind in ("primal", "step")}
         for i in range(repeats):
             for side, (scene, key) in sides.items():
-                t0 = time.perf_counter()
-                render_once(scene, spp, i)
-                best[f"{side}_primal"] = min(best[f"{side}_primal"], time.perf_counter() - t0)
+                best[f"{side}_primal"] = min(best[f"{side}_primal"], timed_once(scene, spp, i)[1])
                 best[f"{side}_step"] = min(best[f"{side}_step"], _step_seconds(scene, key, spp, i))
         ours = best["ours_step"] / best["ours_primal"]
         builtin = best["builtin_step"] / best["builtin_primal"]

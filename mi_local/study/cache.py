@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +49,7 @@ class RenderCache:
         self.root = Path(root) if root is not None else default_root()
         self.enabled = enabled
         self.hits = self.misses = self.damaged = self.stored = 0
+        self._memo: dict[str, tuple[np.ndarray, dict]] = {}  # :meth:`once`, this run's
 
     def path(self, key: str) -> Path:
         return self.root / key[:2] / f"{key}.npz"
@@ -86,3 +88,22 @@ class RenderCache:
 
     def contains(self, key: str) -> bool:
         return self.enabled and self.path(key).exists()
+
+    def once(self, key: str, compute: Callable[[], tuple[np.ndarray, dict]]
+             ) -> tuple[np.ndarray, dict]:
+        """(image, meta) of ``key``: computed at most once per cache object (kept in
+        memory for this run, also with the cache disabled) and stored on disk. ``meta``
+        must be JSON-able; what comes back is what a later run loads (float32 image,
+        JSON meta without the cache's own ``key`` and ``sha256``)."""
+        if key not in self._memo:
+            hit = self.load(key)
+            if hit is None:
+                image, meta = compute()
+                image = np.ascontiguousarray(image, dtype=np.float32)
+                meta = json.loads(json.dumps(meta, default=str))  # as a later run reads it
+                self.store(key, image, meta)
+            else:
+                image, meta = hit[0], {k: v for k, v in hit[1].items()
+                                       if k not in ("key", "sha256")}
+            self._memo[key] = image, meta
+        return self._memo[key]

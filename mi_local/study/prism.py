@@ -25,7 +25,6 @@ render (a ``regular`` spectrum of the spot, 5 nm wide, moved by ``mi.traverse``)
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -250,18 +249,17 @@ def xyz_to_srgb(img: np.ndarray) -> np.ndarray:
     return img @ m.T
 
 
-def timed_render(scene, params, values: np.ndarray, spp: int, seed: int) -> tuple[np.ndarray, float]:
-    """(image, seconds) with the spot's spectrum set to ``values`` (no recompile)."""
-    import drjit as dr
+def band_render(scene, params, values: np.ndarray, spp: int, seed: int
+                ) -> tuple[np.ndarray, float]:
+    """(float64 image, seconds) with the spot's spectrum set to ``values`` (no recompile)."""
     import mitsuba as mi
+
+    from mi_local.render import timed_once
 
     params["spot.intensity.values"] = mi.Float(values.astype(np.float32))
     params.update()
-    t0 = time.perf_counter()
-    img = mi.render(scene, seed=seed, spp=spp)
-    dr.eval(img)
-    dr.sync_thread()
-    return np.array(img, dtype=np.float64), time.perf_counter() - t0
+    img, seconds = timed_once(scene, spp, seed)
+    return img.astype(np.float64), seconds
 
 
 # ------------------------------------------------------------------ the measurements
@@ -273,6 +271,8 @@ SIZES = {"tiny": (128, 16, 16), "quick": (256, 32, 64), "full": (512, 64, 256)}
 #: the published Abbe numbers the table is checked against (``ior.CATALOGUE`` sources)
 PUBLISHED_ABBE = {"n-bk7": 64.17, "n-sf11": 25.68, "sf11-classic": 25.76, "water": 55.76}
 _VARIANT = "llvm_ad_spectral"
+#: the prism's materials, in the order of their images in the cache
+MATERIALS = ("dispersive", "constant", "glossy")
 
 
 def relvar(totals) -> float:
@@ -291,8 +291,9 @@ def ratio_interval(a, b, resamples: int = 2000, seed: int = 0) -> tuple[float, f
     return float(lo), float(hi)
 
 
-def _run(budget_name: str) -> dict:
-    """Every render of the experiment, measured (plain numbers and sRGB images)."""
+def _run(budget_name: str) -> tuple[np.ndarray, dict]:
+    """Every render of the experiment: (the white-light XYZ images of :data:`MATERIALS`
+    as rendered, float32, stacked; the measurements, plain JSON-able numbers)."""
     import mitsuba as mi
 
     import mi_local
@@ -309,56 +310,72 @@ def _run(budget_name: str) -> dict:
         "constant": {"type": "absorbingdielectric", "int_ior": geo.n(CENTRE_NM) * AIR},
         "glossy": {"type": "glossydielectric", "int_glass": GLASS, "exponent": GLOSSY_EXPONENT},
     }
+    assert tuple(materials) == MATERIALS
     previous = mi.variant()
     mi_local.register(_VARIANT)
-    out: dict = {"images": {}, "bands": {}, "noise": {}, "blur": {}}
+    out: dict = {"bands": {}, "noise": {}}
+    whites = []
     try:
         for key, bsdf in materials.items():
             scene = mi.load_dict(scene_dict(geo, bsdf, (width, height), spp))
             params = mi.traverse(scene)
-            timed_render(scene, params, band_values(None), 1, 0)  # compile apart from timing
-            white, _ = timed_render(scene, params, band_values(None), spp, 0)
-            out["images"][key] = xyz_to_srgb(white)
+            band_render(scene, params, band_values(None), 1, 0)  # compile apart from timing
+            white, _ = band_render(scene, params, band_values(None), spp, 0)
+            whites.append(white.astype(np.float32))  # exact: the render's own float32
             points = screen_points(scene, width)
-            out["points"] = points
+            out["points"] = points.tolist()
             bands = {}
             for nm in BANDS:
-                img, _ = timed_render(scene, params, band_values(nm), spp, 1)
+                img, _ = band_render(scene, params, band_values(nm), spp, 1)
                 col = centroid(img)
                 delta, pixel = measured_deviation(geo, points, col, nm)
-                bands[nm] = {"column": col, "measured": delta, "pixel": pixel,
+                bands[f"{nm:g}"] = {"column": col, "measured": delta, "pixel": pixel,
                              "spread_deg": spread(img) * pixel}
             out["bands"][key] = bands
             # noise at equal time: independent renders in white light (a narrow band's noise
             # is that of its wavelength sampling, the same with or without dispersion)
-            runs = [timed_render(scene, params, band_values(None), noise_spp, 100 + s)
+            runs = [band_render(scene, params, band_values(None), noise_spp, 100 + s)
                     for s in range(seeds)]
             out["noise"][key] = {"totals": [float(r[0].sum()) for r in runs],
                                  "seconds": float(np.median([r[1] for r in runs]))}
     finally:
         mi_local.register(previous)
-    for key in materials:
-        n = out["noise"][key]
+    out.update(width=width, height=height, spp=spp, seeds=seeds, noise_spp=noise_spp)
+    return np.stack(whites), out
+
+
+def run_key(budget_name: str) -> str:
+    """What determines every render of the prism: the budget's sizes, the glass, the
+    variant and the library versions."""
+    from mi_local.study.cache import make_key
+    from mi_local.versions import versions
+
+    return make_key({"prism": 2, "sizes": SIZES[budget_name], "glass": GLASS,
+                     "exponent": GLOSSY_EXPONENT, "bands": BANDS, "variant": _VARIANT,
+                     "versions": versions()})
+
+
+def run(budget_name: str, cache) -> dict:
+    """:func:`_run` through the report's :class:`~mi_local.study.cache.RenderCache`
+    (rendered once: the tables share it), with what follows from it: the sRGB images,
+    the bands by wavelength, the noise's relative variance, the geometry."""
+    whites, meta = cache.once(run_key(budget_name), lambda: _run(budget_name))
+    out = {**meta, "geometry": Geometry(ior.GLASSES[GLASS]),
+           "points": np.asarray(meta["points"], dtype=np.float64),
+           "images": {key: xyz_to_srgb(w.astype(np.float64))
+                      for key, w in zip(MATERIALS, whites, strict=True)},
+           "bands": {key: {nm: b[f"{nm:g}"] for nm in BANDS}
+                     for key, b in meta["bands"].items()},
+           "noise": {key: dict(n) for key, n in meta["noise"].items()}}
+    for n in out["noise"].values():
         n["relvar"] = relvar(n["totals"])
         n["relvar_x_seconds"] = n["relvar"] * n["seconds"]
-    out.update(geometry=geo, width=width, height=height, spp=spp, seeds=seeds,
-               noise_spp=noise_spp)
     return out
 
 
-_CACHE: dict[str, dict] = {}
-
-
-def run(budget_name: str) -> dict:
-    """:func:`_run`, once per budget and process (the tables share it)."""
-    if budget_name not in _CACHE:
-        _CACHE[budget_name] = _run(budget_name)
-    return _CACHE[budget_name]
-
-
-def deviation_table(budget) -> tuple[list[str], list[list[str]], dict, dict]:
+def deviation_table(budget, cache) -> tuple[list[str], list[list[str]], dict, dict]:
     """Measured against analytic deviation per band, with the rendered spectra."""
-    r = run(budget.name)
+    r = run(budget.name, cache)
     geo = r["geometry"]
     rows, numbers = [], {"glass": GLASS, "apex_deg": geo.apex, "theta1_deg": geo.theta1,
                          "screen_distance": SCREEN_DISTANCE, "bands": []}
@@ -396,9 +413,9 @@ def _span(r: dict, geo: Geometry) -> str:
     return f"{lo:.1f} to {hi:.1f}"
 
 
-def noise_table(budget) -> tuple[list[str], list[list[str]], dict]:
+def noise_table(budget, cache) -> tuple[list[str], list[list[str]], dict]:
     """The cost of the hero-wavelength collapse: noise times time, dispersive vs constant."""
-    r = run(budget.name)
+    r = run(budget.name, cache)
     base = r["noise"]["constant"]["relvar_x_seconds"]
     rows, numbers = [], {"spp": r["noise_spp"], "seeds": r["seeds"]}
     const = r["noise"]["constant"]
@@ -418,9 +435,9 @@ def noise_table(budget) -> tuple[list[str], list[list[str]], dict]:
     return cols, rows, numbers
 
 
-def blur_table(budget) -> tuple[list[str], list[list[str]], dict]:
+def blur_table(budget, cache) -> tuple[list[str], list[list[str]], dict]:
     """How far each band spreads on the screen (standard deviation, degrees)."""
-    r = run(budget.name)
+    r = run(budget.name, cache)
     rows, numbers = [], {}
     for key in ("dispersive", "glossy"):
         spreads = [r["bands"][key][nm]["spread_deg"] for nm in BANDS]

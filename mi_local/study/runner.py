@@ -427,7 +427,8 @@ class Runner:
         measured.section["tables"] = []
         for table in exp.tables:
             self._set_desc(f"{exp.name}: table {table.name}")
-            columns, cells, numbers, *images = table.compute(self.budget)
+            columns, cells, numbers, *images = (table.compute(self.budget, self.cache)
+                                                if table.renders else table.compute(self.budget))
             measured.table_images[table.name] = images[0] if images else {}
             measured.section["tables"].append({
                 "name": table.name, "title": table.title, "note": table.note,

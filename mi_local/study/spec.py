@@ -142,17 +142,20 @@ class MappingFit:
 
 @dataclass(frozen=True)
 class Table:
-    """A table an experiment computes without rendering (e.g. the stability table).
+    """A table an experiment computes beside its pairs (e.g. the stability table).
 
     ``compute(budget)`` returns (column names, text cells per row, numbers); the
     numbers go to results.json, the cells to the page. It may return a fourth
     element, images to show with the table: {caption: (H, W, 3) linear sRGB array}.
+    A table that renders (``renders``) is called as ``compute(budget, cache)`` and keeps
+    its renders in the report's :class:`~mi_local.study.cache.RenderCache`.
     """
 
     name: str
     title: str
-    compute: Callable[[Budget], tuple[list[str], list[list[str]], object]]
+    compute: Callable[..., tuple]
     note: str = ""
+    renders: bool = False
 
 
 @dataclass
