@@ -32,11 +32,6 @@ class RenderResult:
     compile_seconds: float  # estimated one-off tracing + compilation cost
     passes: int
 
-    @property
-    def render_seconds(self) -> float:
-        """Wall time without the one-off compilation."""
-        return max(self.seconds - self.compile_seconds, 0.0)
-
 
 T = TypeVar("T")
 

@@ -19,7 +19,7 @@ MAX_LINES = 600
 #: a lower layer (or, in layer 0, of its own); see ARCHITECTURE.md
 STUDY_LAYERS = {
     "spec": 0, "resources": 0, "scenes": 0, "cache": 0, "convergence": 0, "brdf": 0, "prism": 0,
-    "cluster": 0, "mapping": 0, "findings": 0, "viewer": 0,
+    "cluster": 0, "mapping": 0, "findings": 0, "viewer": 0, "plan": 0,
     "runner": 1, "bench": 2, "figures": 2, "distributed": 2, "page": 2, "report": 3, "cli": 4,
 }
 PLUGIN_PACKAGES = ("mi_local.bsdfs", "mi_local.emitters", "mi_local.integrators")

@@ -68,6 +68,7 @@ def test_report_end_to_end(tiny_report):
     root, results = tiny_report
     out = root / "out"
     assert (out / "report.html").is_file()
+    assert not (out / "sections").exists()  # results.json holds every section
     header = results["header"]
     for key in ("mitsuba", "drjit", "llvm", "mi_local", "cpu", "threads", "date"):
         assert header[key]
@@ -427,6 +428,7 @@ def test_golden_section_and_cross_relmse():
 def test_ladders_are_bit_reproducible(tmp_path):
     """The same seeds give the same rung images and relMSEs, run after run."""
     from mi_local.experiments import lambert_vs_diffuse
+    from mi_local.study import plan
     from mi_local.study.runner import Runner
     from mi_local.study.spec import BUDGETS
 
@@ -434,8 +436,10 @@ def test_ladders_are_bit_reproducible(tmp_path):
     exp.brdf = []
     runs = []
     for _ in range(2):
-        runner = Runner(BUDGETS["tiny"], RenderCache(tmp_path, enabled=False), progress=False)
-        pair = runner.run(exp).section["groups"][0]["pairs"][0]["convergence"]
+        cache = RenderCache(tmp_path, enabled=False)
+        runner = Runner(BUDGETS["tiny"], cache, progress=False)
+        section = runner.run(plan.make(exp, BUDGETS["tiny"], cache)).section
+        pair = section["groups"][0]["pairs"][0]["convergence"]
         runs.append((pair["relmse_own"], pair["relmse_own_se"], pair["relmse_ref"]))
     assert runs[0] == runs[1]
 

@@ -553,6 +553,7 @@ def test_the_pass_is_reported_in_render_metadata_and_results(tmp_path):
     experiment's section (``lighting_pass_seconds``), for flat and Gouraud setups only."""
     from mi_local import io
     from mi_local.cli import main
+    from mi_local.study import plan
     from mi_local.study.cache import RenderCache
     from mi_local.study.runner import Runner
     from mi_local.study.spec import BUDGETS, Experiment, Group, Pair, Setup
@@ -564,8 +565,9 @@ def test_the_pass_is_reported_in_render_metadata_and_results(tmp_path):
     ref = Setup("phong", scene="shading_lowpoly.xml")
     exp = Experiment(name="pass", title="pass", groups=[Group("g", "g", [Pair(
         "flat", Setup("flat", scene="shading_lowpoly.xml", defines={"shading": "flat"}), ref)])])
-    runner = Runner(BUDGETS["tiny"], RenderCache(tmp_path, enabled=False), progress=False)
-    section = runner.run(exp).section
+    cache = RenderCache(tmp_path, enabled=False)
+    runner = Runner(BUDGETS["tiny"], cache, progress=False)
+    section = runner.run(plan.make(exp, BUDGETS["tiny"], cache)).section
     assert set(section["lighting_pass_seconds"]) == {"flat"}
 
 

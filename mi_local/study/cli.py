@@ -12,9 +12,9 @@ description unless the spec gives one. ``python experiments/NAME.py
 [options]`` runs one experiment through :func:`experiment_main` with the same
 options and the same error handling as ``mi-local``.
 
-Per experiment: :class:`~mi_local.study.runner.Runner` renders and measures,
-:mod:`~mi_local.study.figures` draws, and the section is written to
-``sections/NAME.json``; then :mod:`~mi_local.study.report` writes the page.
+Per experiment: :class:`~mi_local.study.runner.Runner` renders and measures and
+:mod:`~mi_local.study.figures` draws; then :mod:`~mi_local.study.report` writes
+``results.json`` and the page.
 With ``--workers`` or ``--scheduler`` the renders run on a Dask cluster
 (:mod:`~mi_local.study.distributed`); without them, in this process, and Dask is
 not imported.
@@ -151,8 +151,7 @@ def relayout(out: Path, formats: Sequence[str] = ("png",)) -> int:
         sections, header = results["experiments"], results["header"]
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise UsageError(f"--relayout: {source} is not a report's results.json ({err})") from None
-    for section in sections:
-        figures.replot(section, out, formats)
+    sections = [figures.replot(section, out, formats) for section in sections]
     path = report.write_report(out, sections, header)
     print(f"{path} laid out again from {source}", file=sys.stderr)
     return 0
@@ -180,7 +179,7 @@ def run(modules: list[ModuleType], args) -> int:
     import drjit as dr
 
     import mi_local
-    from mi_local.study import figures, report
+    from mi_local.study import figures, plan, report
     from mi_local.study.cache import RenderCache
     from mi_local.study.runner import Runner
     from mi_local.study.spec import BUDGETS
@@ -203,32 +202,30 @@ def run(modules: list[ModuleType], args) -> int:
     else:
         runner = Runner(budget, cache, progress=not args.quiet)
     say = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
-    specs = [declare(m, budget) for m in modules]
-    resolved = [runner.resolve(e)[0] for e in specs]
-    jobs = [j for e in resolved for j in runner.plan(e)]
+    plans = [plan.make(declare(m, budget), budget, cache) for m in modules]  # resolved once
+    jobs = [j for p in plans for j in p.jobs]
     est = runner.estimate_seconds(jobs)
-    say(f"mi-local report ({budget.name}): {len(specs)} experiment(s), {est['renders']} renders, "
+    say(f"mi-local report ({budget.name}): {len(plans)} experiment(s), {est['renders']} renders, "
         f"{est['todo']} not in the cache {cache.root}; estimated render time "
         f"{_fmt(est['seconds'])} (+ metrics and figures)")
     if connection is not None:
         say(f"cluster: {len(connection.info()['workers'])} worker(s) at "
             f"{connection.client.scheduler.address}")
-    runner.start_bar(sum(runner.steps(e) for e in resolved))
+    runner.start_bar(sum(p.steps for p in plans))
     # on a terminal the bar; elsewhere (a CI log) one line per experiment
     lines = runner.bar is None or runner.bar.disable
     sections = []
     try:
         if connection is not None:
             runner.submit(jobs)
-        for k, exp in enumerate(specs, 1):
+        for k, exp in enumerate(plans, 1):
             t_exp = time.perf_counter()
-            section = figures.draw(runner.run(exp), out, args.figure_format)
-            section["wall_seconds"] = time.perf_counter() - t_exp
-            report.write_section(out, section)
+            section = {**figures.draw(runner.run(exp), out, args.figure_format),
+                       "wall_seconds": time.perf_counter() - t_exp}
             runner.tick()
             sections.append(section)
             if lines:
-                say(f"[{k}/{len(specs)}] {exp.name}: {section['renders']} renders in "
+                say(f"[{k}/{len(plans)}] {exp.name}: {section['renders']} renders in "
                     f"{_fmt(section['wall_seconds'])} ({_fmt(time.perf_counter() - t0)} so far)")
     finally:
         runner.close_bar()

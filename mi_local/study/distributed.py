@@ -5,7 +5,7 @@ with one step moved: the renders. Planning, keys, the reduction into numbers
 and the cache stay on the client; what goes to the workers is
 
 * one task per converged **render unit** (setup = scene + parameters, variant,
-  spp, seed: a :class:`~mi_local.study.runner.Job`, keyed by its cache key);
+  spp, seed: a :class:`~mi_local.study.plan.Job`, keyed by its cache key);
 * one task per **ladder batch** (a pair's two timed A/B ladders at one seed
   index), so both sides of a timing comparison run on the same worker, in turn.
   It depends on the converged images its rungs are measured against.
@@ -43,7 +43,8 @@ import numpy as np
 from mi_local._cliutil import UsageError
 from mi_local.study import cluster
 from mi_local.study.cache import RenderCache, make_key
-from mi_local.study.runner import Job, Runner
+from mi_local.study.plan import ExperimentPlan, Job, PairPlan, converged_keys
+from mi_local.study.runner import Runner
 from mi_local.study.spec import Budget
 from mi_local.versions import versions
 
@@ -235,8 +236,8 @@ class ClusterRunner(Runner):
             else:
                 batches.setdefault((job.experiment, job.batch), []).append(job)
         scattered: dict[str, object] = {}
-        halves = {self._converged_key(j.setup): self._converged_keys(j.setup)
-                  for j in jobs if j.role == "converged"}
+        halves = {k[0]: k for k in (converged_keys(j.setup, self.budget)
+                                    for j in jobs if j.role == "converged")}
 
         def remote(k: str):
             if k in self._sent:
@@ -315,23 +316,22 @@ class ClusterRunner(Runner):
             return {j.key: self._done[j.key] for j in jobs}
         return super().render_ladders(jobs, converged)
 
-    def run(self, exp):
-        keys = self._keys.get(exp.name, [])
+    def run(self, plan: ExperimentPlan):
+        keys = self._keys.get(plan.name, [])
         self.wait_for(keys)
-        measured = super().run(exp)
+        measured = super().run(plan)
         for key in keys:  # bounded memory: keep what a later experiment still needs
             self._uses[key] -= 1
             if self._uses[key] <= 0:
                 self._done.pop(key, None)
         return measured
 
-    def _reduce_pair(self, pair, images, *args, **kwargs):
-        numbers, *rest = super()._reduce_pair(pair, images, *args, **kwargs)
-        emp, ref = self._converged_key(pair.empirical), self._converged_key(pair.reference)
+    def _reduce_pair(self, pp: PairPlan, images, *args, **kwargs):
+        numbers, *rest = super()._reduce_pair(pp, images, *args, **kwargs)
         timed_by = []
-        seeds = sorted(k for c, k in self._ladder_keys if c == emp)
-        for k in seeds:
-            e, r = images.get(self._ladder_keys[emp, k]), images.get(self._ladder_keys.get((ref, k)))
+        for k, (emp, ref) in enumerate(zip(pp.empirical.ladders, pp.reference.ladders,
+                                           strict=True)):
+            e, r = images.get(emp), images.get(ref)
             if e is None or r is None:
                 continue
             timed_by.append({"seed": k, "empirical": _where(e[1]), "reference": _where(r[1])})

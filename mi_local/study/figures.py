@@ -1,12 +1,14 @@
 """The files a report section shows: the viewers' float data
 (:mod:`~mi_local.study.viewer`), PNG images, plots (matplotlib, headless; also SVG or
 PDF) and the mapping CSV. :func:`draw` turns a :class:`~mi_local.study.runner.Measured`
-into them and records their paths, relative to the report folder, in its section;
-:func:`replot` draws the plots again from a section alone (``--relayout``).
+into them and returns its section with their paths, relative to the report folder,
+added; :func:`replot` draws the plots again from a section alone (``--relayout``).
+Both read what they are given and never write into it: what they return is a copy.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from collections.abc import Sequence
@@ -23,9 +25,9 @@ from mi_local.study.spec import BUDGETS
 
 def draw(measured: Measured, out_dir: Path, formats: Sequence[str] = ("png",)) -> dict:
     """Write the section's images, viewer data and figures under ``out_dir``; returns
-    the section with their paths added. ``formats``: the plots' file formats beside
-    the PNG the page shows (``svg``, ``pdf``)."""
-    exp, section = measured.experiment, measured.section
+    a copy of the section with their paths added (``measured`` is left as it is).
+    ``formats``: the plots' file formats beside the PNG the page shows (``svg``, ``pdf``)."""
+    exp, section = measured.experiment, copy.deepcopy(measured.section)
     fig_dir = Path(out_dir) / exp.name
     for group, out in zip(exp.groups, section["groups"], strict=True):
         same = measured.equal_time.get(group.name) or [(None, None)] * len(group.pairs)
@@ -46,12 +48,18 @@ def draw(measured: Measured, out_dir: Path, formats: Sequence[str] = ("png",)) -
         csv_path = fig_dir / "exponent_to_alpha.csv"
         io.write_text(csv_path, brdf.mapping_csv(section["mapping"]))
         section["mapping"] = {**section["mapping"], "csv": _rel(csv_path, Path(out_dir))}
-    return replot(section, out_dir, formats)
+    return _plot(section, out_dir, formats)
 
 
 def replot(section: dict, out_dir: Path, formats: Sequence[str] = ("png",)) -> dict:
     """Draw the section's plots again from its numbers alone (results.json holds all
-    they need): convergence curves, BRDF slices and albedos, the mapping fit."""
+    they need): convergence curves, BRDF slices and albedos, the mapping fit. Returns a
+    copy of ``section`` with the plots' paths (``section`` is left as it is)."""
+    return _plot(copy.deepcopy(section), out_dir, formats)
+
+
+def _plot(section: dict, out_dir: Path, formats: Sequence[str]) -> dict:
+    """:func:`replot` on a section of this module's own (it adds the plots' paths)."""
     fig_dir = Path(out_dir) / section["name"]
     budget = BUDGETS.get(section.get("budget", ""), None)
     for out in section["groups"]:

@@ -127,5 +127,5 @@ def fit(exp: Experiment, budget: Budget, cache: RenderCache, variant: str) -> di
             "theta_i_deg": quartiles(np.degrees(np.arccos(wi[:, 2]))),
             "theta_o_deg": quartiles(np.degrees(np.arccos(wo[:, 2])))}
     mapping["seconds"] = time.perf_counter() - t0
-    cache.store(key, np.zeros(1, np.float32), {"mapping": mapping})
-    return mapping
+    # stored, and given back as a later run reads it (the same numbers, cached or not)
+    return cache.once(key, lambda: (np.zeros(1, np.float32), {"mapping": mapping}))[1]["mapping"]

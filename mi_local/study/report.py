@@ -45,11 +45,6 @@ def header_info(budget_name: str) -> dict:
             "budget": budget_name}
 
 
-def write_section(out_dir: Path, section: dict) -> None:
-    """``sections/NAME.json``: one experiment's section, kept as soon as it is done."""
-    io.write_json(Path(out_dir) / "sections" / f"{section['name']}.json", section)
-
-
 def findings_markdown(summary: list[dict], header: dict, sections: list[dict] = ()) -> str:
     """The summary as a Markdown table under a line naming the run (the README's
     "What the full report found" is this file of a ``--full`` run, copied)."""
@@ -80,11 +75,12 @@ def findings_markdown(summary: list[dict], header: dict, sections: list[dict] = 
 
 def write_report(out_dir: Path, sections: list[dict], header: dict) -> Path:
     """Write ``report.html`` (with its assets and each table as CSV under ``tables/``),
-    ``results.json`` and ``findings.md`` (the summary as Markdown); returns the HTML path."""
+    ``results.json`` and ``findings.md`` (the summary as Markdown); returns the HTML path.
+    Each section of results.json gets its answer, from its numbers (``sections`` are
+    left as they are)."""
     out_dir = Path(out_dir)
-    for sec in sections:  # the answers, from the numbers (results.json keeps them)
-        sec.setdefault("question", "")
-        sec["answer"] = answer(sec)
+    sections = [{**sec, "question": sec.get("question", "")} for sec in sections]
+    sections = [{**sec, "answer": answer(sec)} for sec in sections]
     summary = summary_rows(sections)
     io.write_json(out_dir / "results.json",
                   {"header": header, "summary": summary, "experiments": sections})

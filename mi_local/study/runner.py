@@ -1,16 +1,16 @@
-"""The one runner behind every experiment: declarations in, measured plain data out.
+"""The one runner behind every experiment: a plan in, measured plain data out.
 
 An experiment script (``experiments/NAME.py``) declares ``spec(budget) ->
 Experiment`` (:mod:`mi_local.study.spec`): which scenes, which model pairs,
-which sweeps, which BRDF-space plots. The measuring happens here, once:
+which sweeps, which BRDF-space plots. :mod:`mi_local.study.plan` resolves it once
+into an immutable :class:`~mi_local.study.plan.ExperimentPlan`; the measuring
+happens here, once:
 
-* **planning**: each pair needs its two models' converged images (``ref_spp``)
-  and, per seed k < ``seeds``, a *progressive* ladder: passes of 1, 1, 2, 4, ...
-  spp with distinct seeds, accumulated as a running weighted mean, so rung i is
-  an image of 1, 2, 4, ..., ``ladder_max`` spp and its time is the cumulative
-  time of the passes so far (monotone in spp by construction). Renders are
-  deduplicated by their cache key, so a reference shared by several pairs is
-  rendered once;
+* **ladders**: each pair's two models have converged images (``ref_spp``) and,
+  per seed k, a *progressive* ladder: passes of 1, 1, 2, 4, ... spp with distinct
+  seeds, accumulated as a running weighted mean, so rung i is an image of 1, 2,
+  4, ..., ``ladder_max`` spp and its time is the cumulative time of the passes so
+  far (monotone in spp by construction);
 * **timing**: the two ladders of a pair are rendered pass by pass in turn
   (A B A B ..., B first for odd seeds), so drift and load hit both alike; each
   ladder starts with an untimed warm-up pass; every pass is repeated until its
@@ -47,75 +47,27 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from mi_local import metrics
-from mi_local.render import pass_seed, render, render_once, timed_pass, timed_render, warm_up
+from mi_local.render import render, render_once, timed_pass, timed_render, warm_up
 from mi_local.study import brdf, convergence, scenes
 from mi_local.study import mapping as mapping_mod
 from mi_local.study.cache import RenderCache, make_key
-from mi_local.study.spec import Budget, Experiment, FittedAlpha, Group, Pair, Setup
-from mi_local.versions import versions
+from mi_local.study.plan import (
+    CONVERGED_SEED,
+    ExperimentPlan,
+    GroupPlan,
+    Job,
+    PairPlan,
+    converged_keys,
+    ladder_seed,
+    render_key,
+)
+from mi_local.study.spec import Budget, Experiment
 
-# ------------------------------------------------------------------- jobs
-
-
-@dataclass
-class Job:
-    key: str
-    setup: Setup
-    structure_key: str
-    spp: int
-    seed: int  # converged: the render's seed; ladder: the seed index k
-    role: str  # "converged" or "ladder"
-    experiment: str
-    targets: tuple[str, ...] = ()  # ladder: converged keys its rungs are compared with
-    batch: int = -1  # ladder jobs of one batch are rendered pass by pass in turn
-
-
-CONVERGED_SEEDS = (0, 1)  # each converged image: two independent halves of ref_spp / 2
-CONVERGED_SEED = CONVERGED_SEEDS[0]
 SCENES_KEPT = 12  # loaded scenes kept at once (least recently used go first)
 WARM_SEED = 12345
 FIT_SEEDS = (777, 778)  # the image-space search's two renders (common random numbers)
 BIAS_SEEDS = (779, 780)  # the mappings' measured renders (apart from the search's)
 IMAGE_FIT_ITERS = 6
-
-
-def ladder_seed(k: int, index: int) -> int:
-    """The seed of pass ``index`` of ladder ``k`` (distinct from the converged renders')."""
-    return pass_seed(1 + k, index)
-
-
-def _variant() -> str:
-    import mitsuba as mi
-
-    return mi.variant()
-
-
-def render_key(setup: Setup, budget: Budget, spp: int, seed: int) -> tuple[str, str]:
-    """(render key, structure key): what determines the pixels, hashed."""
-    struct = scenes.structure(setup, budget.res)
-    base = {"structure": struct, "variant": _variant(), "versions": versions()}
-    skey = make_key(base)
-    return make_key({**base, "params": dict(setup.params), "spp": spp, "seed": seed}), skey
-
-
-def ladder_key(setup: Setup, budget: Budget, k: int, targets: Sequence[str]) -> str:
-    """What determines ladder k of ``setup``: its pixels (params, passes, seeds), the
-    timing rule and the converged images its rungs are measured against."""
-    struct = scenes.structure(setup, budget.res)
-    return make_key({"structure": struct, "variant": _variant(), "versions": versions(),
-                     "params": dict(setup.params), "passes": budget.passes(), "ladder": k,
-                     "min_timing": budget.min_timing, "targets": sorted(targets)})
-
-
-def _params_ready(setup: Setup, mapping: dict | None) -> Setup:
-    resolved = {}
-    for k, v in setup.params.items():
-        if isinstance(v, FittedAlpha):
-            if mapping is None:
-                raise ValueError(f"{setup.label}: FittedAlpha needs a MappingFit in the experiment")
-            v = brdf.mapping_alpha(mapping, v.model, v.distribution, v.p)
-        resolved[k] = float(v) if isinstance(v, (int, float)) else v
-    return replace(setup, params=resolved)
 
 
 @dataclass
@@ -152,60 +104,7 @@ class Runner:
         self._current: dict[str, dict] = {}  # structure key -> params last applied
         self.compile_seconds: dict[str, float] = {}
         self.lighting_seconds: dict[str, float | None] = {}  # whitted's per-vertex pass
-        self._ladder_keys: dict[tuple[str, int], str] = {}  # (converged key, k) -> ladder key
-        self._fitted: dict[tuple[str, str, str], tuple[str, FittedAlpha]] = {}
         self.rendered = 0
-
-    # ------------------------------------------------------------ planning
-
-    def resolve(self, exp: Experiment) -> tuple[Experiment, dict | None]:
-        """Fit the mapping if asked for, and put numbers in place of FittedAlpha."""
-        mapping = self.fit_mapping(exp) if exp.mapping else None
-        for g in exp.groups:  # pairs whose roughness is mapped get all three mappings
-            for pair in g.pairs:
-                for name, v in pair.reference.params.items():
-                    if isinstance(v, FittedAlpha):
-                        self._fitted[exp.name, g.name, pair.name] = (name, v)
-        groups = [replace(g, pairs=[replace(p, empirical=_params_ready(p.empirical, mapping),
-                                            reference=_params_ready(p.reference, mapping))
-                                    for p in g.pairs]) for g in exp.groups]
-        return replace(exp, groups=groups), mapping
-
-    def plan(self, exp: Experiment) -> list[Job]:
-        """Converged renders (one structure after the other), then the ladders, pair by
-        pair and seed by seed, each pair's two ladders in one batch."""
-        b = self.budget
-        converged: dict[str, Job] = {}
-        targets: dict[str, set[str]] = {}
-        for group in exp.groups:
-            for pair in group.pairs:
-                keys = []
-                for setup in (pair.empirical, pair.reference):
-                    for key, seed in zip(self._converged_keys(setup), CONVERGED_SEEDS,
-                                         strict=True):
-                        converged.setdefault(key, Job(key, setup, render_key(
-                            setup, b, b.half_spp(), seed)[1], b.half_spp(), seed, "converged",
-                            exp.name))
-                    key = self._converged_key(setup)  # the first half names the image
-                    targets.setdefault(key, {key})
-                    keys.append(key)
-                targets[keys[0]].add(keys[1])  # the empirical ladder also meets the physical
-        ladders: dict[str, Job] = {}
-        batch = 0
-        for group in exp.groups:
-            for pair in group.pairs:
-                for k in range(group.seed_count(b)):
-                    for setup in (pair.empirical, pair.reference):
-                        conv, skey = render_key(setup, b, b.half_spp(), CONVERGED_SEED)
-                        tk = tuple(sorted(targets[conv]))
-                        key = ladder_key(setup, b, k, tk)
-                        self._ladder_keys[conv, k] = key
-                        ladders.setdefault(key, Job(key, setup, skey, b.ladder_max, k, "ladder",
-                                                    exp.name, tk, batch))
-                    batch += 1
-        # one structure after the other, so each scene is loaded and compiled once
-        first = sorted(converged.values(), key=lambda j: j.structure_key)
-        return first + list(ladders.values())
 
     def estimate_seconds(self, jobs: Sequence[Job]) -> dict:
         """A time estimate for the renders the cache lacks, from a calibration render."""
@@ -373,25 +272,14 @@ class Runner:
             self.bar.close()
             self.bar = None
 
-    # --------------------------------------------------------- BRDF space
-
-    def fit_mapping(self, exp: Experiment) -> dict:
-        """The experiment's exponent -> alpha fits (:func:`mi_local.study.mapping.fit`)."""
-        self._set_desc(f"{exp.name}: fitting exponent -> alpha")
-        return mapping_mod.fit(exp, self.budget, self.cache, _variant())
-
     # ---------------------------------------------------------- the whole
 
-    def steps(self, exp: Experiment) -> int:
-        """Progress-bar steps of ``exp``: its renders, BRDF figures and reductions."""
-        return (len(self.plan(exp)) + len(exp.brdf) + len(exp.tables)
-                + sum(len(g.pairs) for g in exp.groups) + 1)
-
-    def run(self, exp: Experiment) -> Measured:
-        """Render what is missing and reduce: the experiment's numbers and arrays to draw."""
+    def run(self, plan: ExperimentPlan) -> Measured:
+        """Render what ``plan`` needs and the cache lacks, and reduce: the experiment's
+        numbers and arrays to draw."""
         t_start = time.perf_counter()
-        exp, mapping = self.resolve(exp)
-        jobs = self.plan(exp)
+        exp, mapping, jobs = plan.resolved, plan.mapping, plan.jobs
+        mapping = dict(mapping) if mapping is not None else None
         images: dict[str, tuple[np.ndarray, dict]] = {}
         batches: dict[int, list[Job]] = {}
         for job in jobs:
@@ -402,7 +290,8 @@ class Runner:
         converged = {}
         for job in jobs:  # each converged image is the mean of its two halves
             if job.role == "converged" and job.seed == CONVERGED_SEED:
-                converged[job.key] = self._converged(job.setup, images)[0]
+                halves = converged_keys(job.setup, self.budget)
+                converged[job.key] = self._converged(halves, images)[0]
         for batch in batches.values():
             images.update(self.render_ladders(batch, converged))
         self._scenes.clear()
@@ -411,11 +300,11 @@ class Runner:
                                   "description": exp.description, "question": exp.question,
                                   "budget": self.budget.name,
                                   "groups": [], "brdf": [], "figures": []})
-        for group in exp.groups:
+        for group in plan.groups:
             section, converged, same_time = self._reduce_group(exp, group, images, mapping)
             measured.section["groups"].append(section)
-            measured.converged[group.name] = converged
-            measured.equal_time[group.name] = same_time
+            measured.converged[group.group.name] = converged
+            measured.equal_time[group.group.name] = same_time
         for plots in exp.brdf:
             self._set_desc(f"{exp.name}: BRDF plots {plots.name}")
             section, panels = brdf.plots_section(plots, self.budget.albedo_samples)
@@ -451,29 +340,29 @@ class Runner:
         hit = self.cache.load(make_key({"compile": skey}))
         return hit[1].get("lighting_pass_seconds" if lighting else "compile_seconds") if hit else None
 
-    def _reduce_group(self, exp: Experiment, group: Group, images: dict,
+    def _reduce_group(self, exp: Experiment, plan: GroupPlan, images: dict,
                       mapping: dict | None = None
                       ) -> tuple[dict, list[tuple[np.ndarray, np.ndarray]], list[tuple]]:
-        out = {"name": group.name, "title": group.title, "sweep": group.sweep,
+        group = plan.group
+        out = {"name": group.name, "title": group.title,
+               "sweep": plan.sweep.quantity if plan.sweep else None,
                "overlay": group.overlay, "note": group.note, "pairs": []}
         converged, equal_time = [], []
-        for pair in group.pairs:
-            self._set_desc(f"{exp.name}: metrics {pair.name}")
-            numbers, emp, ref, same_time = self._reduce_pair(
-                pair, images, group.seed_count(self.budget), unbiased=group.overlay)
-            fitted = self._fitted.get((exp.name, group.name, pair.name))
-            if fitted is not None:
-                self._set_desc(f"{exp.name}: image-space fit {pair.name}")
+        for pp in plan.pairs:
+            self._set_desc(f"{exp.name}: metrics {pp.pair.name}")
+            numbers, emp, ref, same_time = self._reduce_pair(pp, images, unbiased=group.overlay)
+            if pp.fitted is not None:
+                self._set_desc(f"{exp.name}: image-space fit {pp.pair.name}")
                 numbers["mapping"] = self.three_mappings(
-                    pair, *fitted, mapping or {}, self._converged(pair.empirical, images)[2],
-                    self._converged(pair.reference, images)[2], ref)
+                    pp, mapping or {}, self._converged(pp.empirical.halves, images)[2],
+                    self._converged(pp.reference.halves, images)[2], ref)
             out["pairs"].append(numbers)
             converged.append((emp, ref))
             equal_time.append(same_time)
             self.tick()
         return out, converged, equal_time
 
-    def three_mappings(self, pair: Pair, name: str, fitted: FittedAlpha, mapping: dict,
+    def three_mappings(self, pp: PairPlan, mapping: dict,
                        emp_halves: tuple[np.ndarray, np.ndarray],
                        ref_halves: tuple[np.ndarray, np.ndarray], weight: np.ndarray) -> dict:
         """The reference's roughness at every mapping (:func:`mi_local.study.mapping.compare`):
@@ -482,6 +371,7 @@ class Runner:
         experiment has one, and the image-space fit, each with its squared bias relative
         to ``weight``, the pair's physical converged image. Cached."""
         b = self.budget
+        pair, name, fitted = pp.pair, pp.fitted.parameter, pp.fitted.alpha
         fit_spp, bias_spp = max(2, b.ladder_max // 32), max(8, b.ladder_max // 8)
         conv, skey = render_key(pair.reference, b, b.half_spp(), CONVERGED_SEED)
         alphas = {"walter": float(brdf.walter_alpha(fitted.model, fitted.p,
@@ -492,7 +382,7 @@ class Runner:
                 {"p": mapping["p"], "fits": mapping["image_weighted"]["fits"]}, fitted.model,
                 fitted.distribution, fitted.p)
         key = make_key({"mappings": 5, "reference": conv, "parameter": name,
-                        "empirical": self._converged_key(pair.empirical),
+                        "empirical": pp.empirical.converged,
                         "spp": [fit_spp, bias_spp], "iters": IMAGE_FIT_ITERS,
                         "alphas": alphas})
         hit = self.cache.load(key)
@@ -517,38 +407,25 @@ class Runner:
         self.cache.store(key, np.zeros(1, np.float32), {"mapping": out})
         return out
 
-    def _converged_keys(self, setup: Setup) -> tuple[str, str]:
-        """The keys of a setup's two converged halves (seeds CONVERGED_SEEDS)."""
-        b = self.budget
-        return tuple(render_key(setup, b, b.half_spp(), seed)[0]  # type: ignore[return-value]
-                     for seed in CONVERGED_SEEDS)
-
-    def _converged(self, setup: Setup, images: dict) -> tuple[np.ndarray, dict,
-                                                               tuple[np.ndarray, np.ndarray]]:
+    @staticmethod
+    def _converged(halves: tuple[str, str], images: dict
+                   ) -> tuple[np.ndarray, dict, tuple[np.ndarray, np.ndarray]]:
         """(the converged image = the mean of its halves, meta, (half 1, half 2))."""
-        (h1, m1), (h2, m2) = (images[k] for k in self._converged_keys(setup))
+        (h1, m1), (h2, m2) = (images[k] for k in halves)
         mean = (0.5 * (h1.astype(np.float64) + h2)).astype(np.float32)
         return mean, {**m1, "seconds": m1["seconds"] + m2["seconds"],
                       "spp": m1["spp"] + m2["spp"]}, (h1, h2)
 
-    def _converged_key(self, setup: Setup) -> str:
-        """The key that names a setup's converged image: its first half's."""
-        return self._converged_keys(setup)[0]
-
-    def _ladders(self, setup: Setup, images: dict, seeds: int) -> list[tuple[np.ndarray, dict]]:
-        conv = self._converged_key(setup)
-        return [images[self._ladder_keys[conv, k]] for k in range(seeds)]
-
-    def _reduce_pair(self, pair: Pair, images: dict, seeds: int, unbiased: bool = False
+    def _reduce_pair(self, pp: PairPlan, images: dict, unbiased: bool = False
                      ) -> tuple[dict, np.ndarray, np.ndarray, tuple]:
-        b = self.budget
-        ekey, rkey = self._converged_key(pair.empirical), self._converged_key(pair.reference)
-        emp, emp_meta, (e1, e2) = self._converged(pair.empirical, images)
-        ref, ref_meta, (r1, r2) = self._converged(pair.reference, images)
+        b, pair = self.budget, pp.pair
+        ekey, rkey = pp.empirical.converged, pp.reference.converged
+        emp, emp_meta, (e1, e2) = self._converged(pp.empirical.halves, images)
+        ref, ref_meta, (r1, r2) = self._converged(pp.reference.halves, images)
         # e1, r1 share a seed, e2, r2 another: independent pairs, common random numbers
         bias_sq = convergence.bias_sq(e1, r1, e2, r2, ref)
-        la = self._ladders(pair.empirical, images, seeds)
-        lb = self._ladders(pair.reference, images, seeds)
+        la = [images[k] for k in pp.empirical.ladders]
+        lb = [images[k] for k in pp.reference.ladders]
         e_own = [m["relmse"][ekey] for _, m in la]
         e_phys = [m["relmse"][rkey] for _, m in la]
         e_ref = [m["relmse"][rkey] for _, m in lb]

@@ -1,0 +1,228 @@
+"""The plan: an experiment resolved once into what to render, immutable.
+
+:func:`make` takes a declared :class:`~mi_local.study.spec.Experiment` and a budget
+and returns an :class:`ExperimentPlan` (frozen dataclasses): the exponent -> alpha
+mapping fitted where the experiment asks for one (:func:`mi_local.study.mapping.fit`,
+cached), numbers in place of every :class:`~mi_local.study.spec.FittedAlpha` (each
+pair keeps which of its reference's parameters was fitted: :class:`Fitted`), each
+group's sweep axis (:class:`Sweep`), each setup's render keys, and the render jobs:
+
+* **converged** images: two independent halves of ``ref_spp / 2`` spp per setup
+  (seeds :data:`CONVERGED_SEEDS`), one structure after the other, so each scene is
+  loaded and compiled once;
+* **ladders**: per seed index k < the group's seed count, a progressive ladder of
+  passes 1, 1, 2, 4, ... spp (:func:`ladder_seed`); a pair's two ladders at one k form
+  a batch, timed in turn. A ladder's key names the converged images its rungs are
+  compared with: its own, and for the empirical side the physical one too.
+
+Renders are deduplicated by their cache key, so a setup shared by several pairs is
+rendered once. The command line plans every experiment before the first render
+(the time estimate, the progress bar, the cluster's tasks) and the runner executes
+and reduces that same plan: nothing is resolved twice.
+"""
+
+from __future__ import annotations
+
+import types
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+
+from mi_local.render import pass_seed
+from mi_local.study import brdf, scenes
+from mi_local.study import mapping as mapping_mod
+from mi_local.study.cache import RenderCache, make_key
+from mi_local.study.spec import Budget, Experiment, FittedAlpha, Group, Pair, Setup
+from mi_local.versions import versions
+
+CONVERGED_SEEDS = (0, 1)  # each converged image: two independent halves of ref_spp / 2
+CONVERGED_SEED = CONVERGED_SEEDS[0]
+
+
+def ladder_seed(k: int, index: int) -> int:
+    """The seed of pass ``index`` of ladder ``k`` (distinct from the converged renders')."""
+    return pass_seed(1 + k, index)
+
+
+def variant() -> str:
+    import mitsuba as mi
+
+    return mi.variant()
+
+
+def render_key(setup: Setup, budget: Budget, spp: int, seed: int) -> tuple[str, str]:
+    """(render key, structure key): what determines the pixels, hashed."""
+    struct = scenes.structure(setup, budget.res)
+    base = {"structure": struct, "variant": variant(), "versions": versions()}
+    skey = make_key(base)
+    return make_key({**base, "params": dict(setup.params), "spp": spp, "seed": seed}), skey
+
+
+def ladder_key(setup: Setup, budget: Budget, k: int, targets: Sequence[str]) -> str:
+    """What determines ladder k of ``setup``: its pixels (params, passes, seeds), the
+    timing rule and the converged images its rungs are measured against."""
+    struct = scenes.structure(setup, budget.res)
+    return make_key({"structure": struct, "variant": variant(), "versions": versions(),
+                     "params": dict(setup.params), "passes": budget.passes(), "ladder": k,
+                     "min_timing": budget.min_timing, "targets": sorted(targets)})
+
+
+def converged_keys(setup: Setup, budget: Budget) -> tuple[str, str]:
+    """The keys of a setup's two converged halves (seeds :data:`CONVERGED_SEEDS`); the
+    first names the converged image."""
+    return tuple(render_key(setup, budget, budget.half_spp(), seed)[0]  # type: ignore[return-value]
+                 for seed in CONVERGED_SEEDS)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One render unit: a converged half (``role`` "converged", ``seed`` its seed) or one
+    timed ladder (``role`` "ladder", ``seed`` the seed index k, ``targets`` the converged
+    keys its rungs are compared with, ``batch`` the pair's batch it is timed in)."""
+
+    key: str
+    setup: Setup
+    structure_key: str
+    spp: int
+    seed: int
+    role: str
+    experiment: str
+    targets: tuple[str, ...] = ()
+    batch: int = -1
+
+
+@dataclass(frozen=True)
+class Fitted:
+    """The reference's parameter that holds a fitted alpha, and what was fitted."""
+
+    parameter: str  # the key in the reference setup's ``params``
+    alpha: FittedAlpha
+
+
+@dataclass(frozen=True)
+class SetupPlan:
+    """A setup with numbers for its parameters and the keys of its renders."""
+
+    setup: Setup
+    halves: tuple[str, str]  # its converged halves (the first names the image)
+    ladders: tuple[str, ...]  # its ladder per seed index
+
+    @property
+    def converged(self) -> str:
+        return self.halves[0]
+
+
+@dataclass(frozen=True)
+class PairPlan:
+    pair: Pair  # as declared, with numbers in place of FittedAlpha
+    empirical: SetupPlan
+    reference: SetupPlan
+    fitted: Fitted | None = None
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A group's sweep axis: the swept quantity and its value at each pair, in order."""
+
+    quantity: str
+    values: tuple[float | None, ...]
+
+
+@dataclass(frozen=True)
+class GroupPlan:
+    group: Group
+    seeds: int  # ladder seeds of each pair
+    pairs: tuple[PairPlan, ...]
+    sweep: Sweep | None = None
+
+
+@dataclass(frozen=True)
+class ExperimentPlan:
+    experiment: Experiment  # as declared (its groups: :attr:`groups`)
+    budget: Budget
+    groups: tuple[GroupPlan, ...]
+    jobs: tuple[Job, ...]
+    mapping: Mapping | None = None  # the fitted mapping (read-only)
+
+    @property
+    def name(self) -> str:
+        return self.experiment.name
+
+    @property
+    def resolved(self) -> Experiment:
+        """The experiment with numbers in place of FittedAlpha (what figures draw)."""
+        return replace(self.experiment, groups=[
+            replace(g.group, pairs=[p.pair for p in g.pairs]) for g in self.groups])
+
+    @property
+    def steps(self) -> int:
+        """Progress-bar steps: its renders, BRDF figures, tables, pairs and the section."""
+        exp = self.experiment
+        return (len(self.jobs) + len(exp.brdf) + len(exp.tables)
+                + sum(len(g.pairs) for g in self.groups) + 1)
+
+
+def _with_numbers(setup: Setup, mapping: Mapping | None) -> Setup:
+    resolved = {}
+    for k, v in setup.params.items():
+        if isinstance(v, FittedAlpha):
+            if mapping is None:
+                raise ValueError(f"{setup.label}: FittedAlpha needs a MappingFit in the experiment")
+            v = brdf.mapping_alpha(mapping, v.model, v.distribution, v.p)
+        resolved[k] = float(v) if isinstance(v, (int, float)) else v
+    return replace(setup, params=resolved)
+
+
+def _fitted(pair: Pair) -> Fitted | None:
+    found = [Fitted(k, v) for k, v in pair.reference.params.items()
+             if isinstance(v, FittedAlpha)]
+    return found[-1] if found else None
+
+
+def make(exp: Experiment, budget: Budget, cache: RenderCache) -> ExperimentPlan:
+    """Resolve and plan ``exp`` at ``budget`` (the mapping fit goes through ``cache``)."""
+    mapping = mapping_mod.fit(exp, budget, cache, variant()) if exp.mapping else None
+    b = budget
+    resolved = [[(pair, replace(pair, empirical=_with_numbers(pair.empirical, mapping),
+                                reference=_with_numbers(pair.reference, mapping)))
+                 for pair in g.pairs] for g in exp.groups]
+    converged: dict[str, Job] = {}
+    targets: dict[str, set[str]] = {}
+    for pairs in resolved:
+        for _, pair in pairs:
+            keys = []
+            for setup in (pair.empirical, pair.reference):
+                for key, seed in zip(converged_keys(setup, b), CONVERGED_SEEDS, strict=True):
+                    converged.setdefault(key, Job(key, setup, render_key(
+                        setup, b, b.half_spp(), seed)[1], b.half_spp(), seed, "converged",
+                        exp.name))
+                key = converged_keys(setup, b)[0]
+                targets.setdefault(key, {key})
+                keys.append(key)
+            targets[keys[0]].add(keys[1])  # the empirical ladder also meets the physical
+    ladders: dict[str, Job] = {}
+    groups = []
+    batch = 0
+    for group, pairs in zip(exp.groups, resolved, strict=True):
+        seeds = group.seed_count(b)
+        planned = []
+        for declared, pair in pairs:
+            sides = []
+            for setup in (pair.empirical, pair.reference):
+                halves = converged_keys(setup, b)
+                tk = tuple(sorted(targets[halves[0]]))
+                keys = tuple(ladder_key(setup, b, k, tk) for k in range(seeds))
+                sides.append(SetupPlan(setup, halves, keys))
+            for k in range(seeds):
+                for side in sides:
+                    ladders.setdefault(side.ladders[k], Job(
+                        side.ladders[k], side.setup, converged[side.halves[0]].structure_key,
+                        b.ladder_max, k, "ladder", exp.name,
+                        tuple(sorted(targets[side.converged])), batch))
+                batch += 1
+            planned.append(PairPlan(pair, *sides, _fitted(declared)))
+        sweep = (Sweep(group.sweep, tuple(p.x for p in group.pairs))
+                 if group.sweep is not None else None)
+        groups.append(GroupPlan(group, seeds, tuple(planned), sweep))
+    first = sorted(converged.values(), key=lambda j: j.structure_key)
+    return ExperimentPlan(exp, budget, tuple(groups), tuple(first + list(ladders.values())),
+                          types.MappingProxyType(mapping) if mapping is not None else None)
