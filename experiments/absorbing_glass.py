@@ -23,9 +23,9 @@ SCALES = {"tiny": (0.0, 8.0), "quick": (0.0, 1.5, 8.0, 64.0),
 def spec(budget: Budget) -> Experiment:
     pairs = [Pair(f"absorbing glass, scale={s:g}",
                   Setup("absorbingdielectric (path)", scene="glass_absorbing.xml",
-                        params={"bsdf.scale": s}),
+                        params={"glass.bsdf.scale": s}),
                   Setup("dielectric + medium (volpath)", scene="glass_absorbing_ref.xml",
-                        params={"interior_medium.scale": s}), x=s)
+                        params={"glass.interior_medium.scale": s}), x=s)
              for s in SCALES[budget.name]]
     return Experiment(
         name="absorbing_glass",

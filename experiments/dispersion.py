@@ -37,18 +37,18 @@ def spec(budget: Budget) -> Experiment:
                   "what does the hero-wavelength collapse cost?"),
         tables=[
             Table("deviation", "Deviation of three bands: measured on the image vs analytic",
-                  prism.deviation_table, renders=True,
+                  prism.deviation_table, renders=prism.renders,
                   note="n relative to air, as Schott's data sheet gives it (the renderer "
                        "refracts with n * 1.000277, the absolute index, over the default "
                        "ext_ior, Mitsuba's air 1.000277); one pixel's angle is the "
                        "screen pixel pitch seen from the band's exit point; each image is "
                        "normalized to its own 99.9th percentile."),
             Table("hero_cost", "The cost of the hero-wavelength collapse at equal time",
-                  prism.noise_table, renders=True,
+                  prism.noise_table, renders=prism.renders,
                   note="Independent short renders in white light; cost = (relative variance "
                        "x seconds per render) / the constant index's; the interval is a 95 % "
                        "bootstrap over the renders."),
-            Table("blur", "glossydielectric blurs the spectrum", prism.blur_table, renders=True,
+            Table("blur", "glossydielectric blurs the spectrum", prism.blur_table, renders=prism.renders,
                   note="Standard deviation of each 5 nm band on the screen, in degrees of "
                        "deviation."),
             Table("abbe", "Abbe numbers of the index table (mi_local.ior)", prism.abbe_table),

@@ -15,8 +15,9 @@ moves a ``roughconductor`` alpha onto a ``phong`` render. The spatially
 varying case fits a per-texel exponent texture to a ``roughconductor`` whose
 alpha varies over the surface, and shows the recovered map beside Walter's map
 of the true alpha (texels the camera sees). ``roughplastic`` is a fixed target
-only: its own alpha gradient is wrong. The fits are not cached; quick mode
-keeps them small (a few seconds).
+only: its own alpha gradient is wrong. The fits are the table's render unit,
+cached like every render (a cluster runs them on a worker); quick mode keeps
+them small (a few seconds).
 """
 
 from __future__ import annotations
@@ -271,10 +272,12 @@ def _texture_fit(s: dict, log) -> tuple[list, dict, dict]:
                   "walter_p": walter.tolist()}, images
 
 
-def fit_table(budget: Budget):
-    """The fits: table columns, cells, numbers (results.json) and the two maps. They run in
-    the report's variant, which must be a differentiable one (the default, llvm_ad_rgb)."""
+def fit_renders(budget: Budget):
+    """The fits, the table's render unit (the runner caches it, a cluster runs it on a
+    worker): columns, cells, numbers and the two maps (as lists) in its JSON meta. They run
+    in the report's variant, which must be a differentiable one (the default, llvm_ad_rgb)."""
     import mitsuba as mi
+    import numpy as np
 
     if "_ad_" not in (mi.variant() or ""):
         raise ValueError(f"fit_by_gradient needs a differentiable variant (llvm_ad_rgb), "
@@ -291,7 +294,20 @@ def fit_table(budget: Budget):
                "k_s", "k_d", "loss start -> end"]
     numbers = {"settings": {k: v for k, v in s.items() if k != "targets"},
                "forward": rows, "reverse": reverse, "texture": texture}
-    return columns, cells + [reverse_cell, texture_cell], numbers, images
+    return np.zeros(1, np.float32), {
+        "columns": columns, "cells": cells + [reverse_cell, texture_cell], "numbers": numbers,
+        "images": [[caption, np.asarray(rgb, dtype=np.float64).tolist()]
+                   for caption, rgb in images.items()]}
+
+
+def fit_table(budget: Budget, rendered):
+    """The fits' table from :func:`fit_renders`: columns, cells, numbers (results.json) and
+    the two maps."""
+    import numpy as np
+
+    meta = rendered[1]
+    return (meta["columns"], meta["cells"], meta["numbers"],
+            {caption: np.asarray(rgb, dtype=np.float64) for caption, rgb in meta["images"]})
 
 
 def spec(budget: Budget) -> Experiment:
@@ -301,7 +317,7 @@ def spec(budget: Budget) -> Experiment:
         question=("Does gradient descent in image space recover the exponent that the model's own "
                   "mapping predicts for a microfacet target?"),
         tables=[Table("fits", "Image-space fits (mi.ad.Adam, prb) from Walter's mapping",
-                      fit_table,
+                      fit_table, renders=fit_renders,
                       note="Loss: mean squared difference to the physical render (its "
                            "spp in results.json), at the start and the end both rendered at "
                            "that spp (the loss curve in results.json is per step, at the "

@@ -27,10 +27,10 @@ INT_IOR = "bk7"  # both scenes' default
 def spec(budget: Budget) -> Experiment:
     pairs = [Pair(f"glossy glass, p={p:g}",
                   Setup("glossydielectric (path)", scene="glass_glossy.xml",
-                        params={"bsdf.exponent": p}),
+                        params={"glass.bsdf.exponent": p}),
                   Setup("roughdielectric + medium (volpath)", scene="glass_glossy_ref.xml",
                         defines={"alpha": 0.1},
-                        params={"bsdf.alpha": FittedAlpha("glossydielectric", "beckmann", p)}),
+                        params={"glass.bsdf.alpha": FittedAlpha("glossydielectric", "beckmann", p)}),
                   x=p) for p in EXPONENTS[budget.name]]
     return Experiment(
         name="glossy_refraction",

@@ -62,7 +62,7 @@
     </shape>
 
     <!-- Clear of the floor: an absorbing glass must not share a surface with another shape. -->
-    <shape type="sphere">
+    <shape type="sphere" id="glass">
         <point name="center" value="0, 0, 0.75"/>
         <float name="radius" value="0.7"/>
         <bsdf type="roughdielectric">

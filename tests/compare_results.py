@@ -20,7 +20,7 @@ from collections.abc import Iterator
 
 #: a key holding one of these (lower case) is left out with everything under it
 TIMING = ("second", "time", "speed", "repeats", "compile", "wall", "date", "equal_time",
-          "reached", "timed", "cost_ratio")
+          "reached", "timed", "cost_ratio", "coef_")
 #: keys of the run's identity, left out wherever they are
 IDENTITY = {"mi_local", "mitsuba", "drjit", "llvm", "python", "cpu", "cores", "threads",
             "cache", "cluster", "timed_by", "date"}

@@ -224,3 +224,33 @@ def test_a_worker_holds_one_experiments_scenes_at_a_time():
     runner._scenes["structure"] = object()
     assert dist._worker_runner(BUDGETS["tiny"], "first")._scenes
     assert dist._worker_runner(BUDGETS["tiny"], "second") is runner and not runner._scenes
+
+
+def test_a_tables_render_unit_runs_on_a_worker_and_the_client_caches_it(bare_cluster,
+                                                                          tmp_path):
+    """The prism's renders (a table's render unit), sent to a worker: the images and
+    measurements of this process (timings apart), stored once by the client. Light
+    tracing adds its splats atomically, so their order, and the last bits, vary from run
+    to run (in-process too): the comparison allows for that, far below a pixel."""
+    from mi_local.study import distributed as dist
+    from mi_local.study import plan, prism
+    from mi_local.study.spec import BUDGETS
+
+    _, client = bare_cluster
+    b = BUDGETS["tiny"]
+    cache = RenderCache(tmp_path)
+    runner = dist.ClusterRunner(b, cache, client, progress=False)
+    runner.submit([], [prism.renders])
+    assert list(runner._units) == [plan.unit_key(prism.renders, b)]
+    whites, meta = runner.table_renders(prism.renders)
+    assert cache.stored == 1 and cache.contains(plan.unit_key(prism.renders, b))
+    here, mine = prism.renders(b)
+    assert whites.shape == here.shape
+    assert np.allclose(whites, here, rtol=1e-3, atol=1e-5 * float(here.max()))
+    assert meta["points"] == mine["points"]  # ray casts: exact
+    for key, bands in mine["bands"].items():
+        for nm, band in bands.items():
+            for name, value in band.items():
+                assert meta["bands"][key][nm][name] == pytest.approx(value, rel=1e-4, abs=1e-6)
+    for key, n in mine["noise"].items():
+        assert meta["noise"][key]["totals"] == pytest.approx(n["totals"], rel=1e-4)

@@ -427,32 +427,32 @@ def prism_cache(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def dispersion_tables(prism_cache):
-    from mi_local.study import prism
+    from mi_local.study import plan, prism
     from mi_local.study.spec import BUDGETS
 
     b = BUDGETS["tiny"]
-    tables = (prism.deviation_table(b, prism_cache), prism.noise_table(b, prism_cache),
-              prism.blur_table(b, prism_cache), prism.abbe_table(b))
-    assert prism_cache.stored == 1  # the three tables share one run of the renders
-    return tables
+    rendered = prism_cache.once(plan.unit_key(prism.renders, b), lambda: prism.renders(b))
+    return (prism.deviation_table(b, rendered), prism.noise_table(b, rendered),
+            prism.blur_table(b, rendered), prism.abbe_table(b))
 
 
 def test_prism_renders_come_back_from_the_cache_unchanged(dispersion_tables, prism_cache):
     """A later run (a new cache object on the same folder) renders nothing and gives the
     same numbers and images, bit for bit."""
-    from mi_local.study import prism
+    from mi_local.study import plan, prism
     from mi_local.study.cache import RenderCache
     from mi_local.study.spec import BUDGETS
 
     again = RenderCache(prism_cache.root)
     b = BUDGETS["tiny"]
-    cols, rows, numbers, images = prism.deviation_table(b, again)
+    rendered = again.once(plan.unit_key(prism.renders, b), lambda: pytest.fail("rendered"))
+    cols, rows, numbers, images = prism.deviation_table(b, rendered)
     assert again.stored == 0 and again.hits == 1
     assert (cols, rows, numbers) == dispersion_tables[0][:3]
     assert list(images) == list(dispersion_tables[0][3])
     for a, b_ in zip(images.values(), dispersion_tables[0][3].values(), strict=True):
         assert np.array_equal(a, b_)
-    assert prism.noise_table(b, again) == dispersion_tables[1]
+    assert prism.noise_table(b, rendered) == dispersion_tables[1]
 
 
 def test_measured_deviation_within_one_pixel(dispersion_tables):

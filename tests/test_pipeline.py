@@ -5,10 +5,27 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from mi_local.study import brdf
 from mi_local.study.cache import RenderCache
+
+UNIT_CALLS: list[str] = []
+
+
+def _unit(budget):
+    """A table render unit (a module-level function, as a cluster needs)."""
+    UNIT_CALLS.append(budget.name)
+    return np.arange(6, dtype=np.float32), {"n": 1.5, "pair": (1, 2)}
+
+
+def _table_a(budget, rendered):
+    return ["a"], [["x"]], {"n": rendered[1]["n"], "pair": rendered[1]["pair"]}
+
+
+def _table_b(budget, rendered):
+    return ["b"], [["y"]], {"sum": float(rendered[0].sum())}
 
 
 def test_an_experiment_is_resolved_and_planned_once_into_an_immutable_plan(tmp_path,
@@ -43,6 +60,8 @@ def test_an_experiment_is_resolved_and_planned_once_into_an_immutable_plan(tmp_p
         assert isinstance(alpha, float) and alpha == brdf.mapping_alpha(
             dict(made.mapping), "phong", "beckmann", p)
         assert len(pp.empirical.ladders) == b.seeds
+    assert {j.traverse for j in made.jobs} == {(("exponent", "material.exponent"),),
+                                               (("alpha", "material.alpha"),)}
     assert len(made.jobs) == len({j.key for j in made.jobs}) == 2 * 2 * 2 + 2 * 2 * b.seeds
     with pytest.raises(dataclasses.FrozenInstanceError):
         made.jobs[0].spp = 1  # type: ignore[misc]
@@ -109,3 +128,40 @@ def test_compare_results_sees_numbers_and_leaves_timings_out():
     assert len(differences(run, changed)) == 2
     other = {**run, "experiments": run["experiments"] + [{"name": "f", "x": 1.0}]}
     assert differences(run, other) == []  # only the experiments both runs hold
+
+
+def test_tables_share_their_render_unit_once_and_a_rerun_reads_it_from_the_cache(tmp_path):
+    from mi_local.study import plan
+    from mi_local.study.runner import Runner
+    from mi_local.study.spec import BUDGETS, Experiment, Table
+
+    b = BUDGETS["tiny"]
+    exp = Experiment("units", "units", tables=[Table("a", "A", _table_a, renders=_unit),
+                                               Table("b", "B", _table_b, renders=_unit)])
+    UNIT_CALLS.clear()
+    sections = []
+    for _ in range(2):  # the second run: a new cache object on the same folder
+        cache = RenderCache(tmp_path)
+        made = plan.make(exp, b, cache)
+        assert made.units == (_unit,)
+        sections.append(Runner(b, cache, progress=False).run(made).section["tables"])
+    assert UNIT_CALLS == ["tiny"]
+    assert sections[0] == sections[1]
+    # the first run, too, reads the unit as the cache gives it back (a tuple is a list)
+    assert [t["numbers"] for t in sections[0]] == [{"n": 1.5, "pair": [1, 2]}, {"sum": 15.0}]
+
+
+def test_the_plan_says_where_each_parameter_goes():
+    """A bare name is the material's, a dotted one the traverse key itself; a texture's
+    value is found under it, and a key the scene lacks is named with its setup."""
+    from mi_local.study import plan, scenes
+    from mi_local.study.spec import Setup
+
+    setup = Setup("s", params={"exponent": 10.0, "glass.bsdf.scale": 2.0})
+    assert plan.traverse_keys(setup) == (("exponent", "material.exponent"),
+                                         ("glass.bsdf.scale", "glass.bsdf.scale"))
+    params = {"material.exponent": 1.0, "material.alpha.value": 0.1}
+    assert scenes.param_key(params, "material.alpha", "s") == "material.alpha.value"
+    assert scenes.param_key(params, "material.exponent", "s") == "material.exponent"
+    with pytest.raises(KeyError, match="s: no parameter 'bsdf.scale'"):
+        scenes.param_key(params, "bsdf.scale", "s")  # no guessing by suffix

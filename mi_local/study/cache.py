@@ -38,6 +38,14 @@ def make_key(fields: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
+def _plain(value):
+    """JSON for what ``json`` does not know: numpy scalars and arrays as numbers and lists
+    (NaN stays NaN), anything else as its text."""
+    if isinstance(value, (np.generic, np.ndarray)):
+        return value.tolist()
+    return str(value)
+
+
 def _digest(image: np.ndarray) -> str:
     return hashlib.sha256(np.ascontiguousarray(image).tobytes()).hexdigest()
 
@@ -83,7 +91,7 @@ class RenderCache:
         meta = dict(meta, key=key, sha256=_digest(image))
         with atomic_path(self.path(key), suffix=".npz") as tmp:
             with open(tmp, "wb") as f:  # a file object: np.savez must not append ".npz"
-                np.savez(f, image=image, meta=np.array(json.dumps(meta, default=str)))
+                np.savez(f, image=image, meta=np.array(json.dumps(meta, default=_plain)))
         self.stored += 1
 
     def contains(self, key: str) -> bool:
@@ -100,7 +108,7 @@ class RenderCache:
             if hit is None:
                 image, meta = compute()
                 image = np.ascontiguousarray(image, dtype=np.float32)
-                meta = json.loads(json.dumps(meta, default=str))  # as a later run reads it
+                meta = json.loads(json.dumps(meta, default=_plain))  # as a later run reads it
                 self.store(key, image, meta)
             else:
                 image, meta = hit[0], {k: v for k, v in hit[1].items()

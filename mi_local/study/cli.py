@@ -217,7 +217,7 @@ def run(modules: list[ModuleType], args) -> int:
     sections = []
     try:
         if connection is not None:
-            runner.submit(jobs)
+            runner.submit(jobs, [u for p in plans for u in p.units])
         for k, exp in enumerate(plans, 1):
             t_exp = time.perf_counter()
             section = {**figures.draw(runner.run(exp), out, args.figure_format),

@@ -8,7 +8,10 @@ and the cache stay on the client; what goes to the workers is
   spp, seed: a :class:`~mi_local.study.plan.Job`, keyed by its cache key);
 * one task per **ladder batch** (a pair's two timed A/B ladders at one seed
   index), so both sides of a timing comparison run on the same worker, in turn.
-  It depends on the converged images its rungs are measured against.
+  It depends on the converged images its rungs are measured against;
+* one task per table **render unit** (:attr:`mi_local.study.spec.Table.renders`: the
+  gradient fits, the dispersion prism), sent first: the largest units, which
+  the client ran alone before.
 
 A worker task is the runner's own ``render`` / ``render_ladders`` on a worker-local
 Runner without a cache (scenes stay loaded between tasks, as in-process), so a
@@ -43,7 +46,7 @@ import numpy as np
 from mi_local._cliutil import UsageError
 from mi_local.study import cluster
 from mi_local.study.cache import RenderCache, make_key
-from mi_local.study.plan import ExperimentPlan, Job, PairPlan, converged_keys
+from mi_local.study.plan import ExperimentPlan, Job, PairPlan, converged_keys, unit_key
 from mi_local.study.runner import Runner
 from mi_local.study.spec import Budget
 from mi_local.versions import versions
@@ -121,6 +124,18 @@ def ladder_unit(variant: str, client_versions: dict, budget: Budget, jobs: Seque
         out = runner.render_ladders(jobs, images)
         return {"images": {k: (img, {**meta, **where}) for k, (img, meta) in out.items()},
                 "where": where, "compile": _compile_times(runner, jobs)}
+
+
+def table_unit(variant: str, client_versions: dict, budget: Budget, renders: Callable) -> dict:
+    """A worker task: a table's render unit, ``renders(budget)``. The worker drops the
+    scenes it holds first, as the in-process runner has when it reaches the tables."""
+    with cluster.RENDER_LOCK:
+        where = _enter(variant, client_versions)
+        for runner in _runners.values():
+            runner._scenes.clear()
+            runner._current.clear()
+        _experiment.clear()
+        return {"rendered": renders(budget), "where": where}
 
 
 # ------------------------------------------------------------ the client
@@ -214,14 +229,21 @@ class ClusterRunner(Runner):
         self._sent: dict[str, object] = {}  # converged key -> its future
         self._completed = None  # distributed.as_completed over the futures
         self._keys: dict[str, list[str]] = {}  # experiment -> its jobs' keys
+        self._units: dict[str, object] = {}  # a table render unit's cache key -> its future
 
     # ------------------------------------------------------------ sending
 
-    def submit(self, jobs: Sequence[Job]) -> None:
-        """Load the cache hits and send every other render unit and ladder batch."""
+    def submit(self, jobs: Sequence[Job], units: Sequence[Callable] = ()) -> None:
+        """Send the tables' render ``units`` the cache lacks (first: they are the longest),
+        load the cache hits and send every other render unit and ladder batch."""
         from distributed import as_completed
 
         args = (self.variant, self.versions, self.budget)
+        for renders in units:
+            key = unit_key(renders, self.budget)
+            if key not in self._units and not self.cache.contains(key):
+                self._units[key] = self.client.submit(
+                    table_unit, *args, renders, key=f"mi-local-unit-{key}", retries=RETRIES)
         batches: dict[tuple[str, int], list[Job]] = {}
         for job in jobs:
             self._keys.setdefault(job.experiment, []).append(job.key)
@@ -301,15 +323,31 @@ class ClusterRunner(Runner):
 
     def cancel(self) -> None:
         """Cancel every pending future (finished results are already cached)."""
-        if self._futures:
-            self.client.cancel(list(self._futures))
+        pending = [*self._futures, *self._units.values()]
+        if pending:
+            self.client.cancel(pending)
             self._futures.clear()
+            self._units.clear()
 
     # ------------------------------------------------------------ the runner's steps
 
     def render(self, job: Job) -> tuple[np.ndarray, dict]:
         got = self._done.get(job.key)
         return got if got is not None else super().render(job)
+
+    def table_renders(self, renders: Callable) -> tuple[np.ndarray, dict]:
+        """A table's render unit: the worker's result, stored in the cache once (or, not
+        sent, a cache hit or a run here)."""
+        fut = self._units.pop(unit_key(renders, self.budget), None)
+        if fut is None:
+            return super().table_renders(renders)
+        self._set_desc(f"waiting for {renders.__qualname__}")
+        try:
+            result = fut.result()
+        except BaseException:
+            self.cancel()
+            raise
+        return self.cache.once(unit_key(renders, self.budget), lambda: result["rendered"])
 
     def render_ladders(self, jobs, converged):
         if all(j.key in self._done for j in jobs):

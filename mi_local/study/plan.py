@@ -5,7 +5,8 @@ and returns an :class:`ExperimentPlan` (frozen dataclasses): the exponent -> alp
 mapping fitted where the experiment asks for one (:func:`mi_local.study.mapping.fit`,
 cached), numbers in place of every :class:`~mi_local.study.spec.FittedAlpha` (each
 pair keeps which of its reference's parameters was fitted: :class:`Fitted`), each
-group's sweep axis (:class:`Sweep`), each setup's render keys, and the render jobs:
+group's sweep axis (:class:`Sweep`), each setup's render keys and where its
+parameters go in the scene (:func:`traverse_keys`), and the render jobs:
 
 * **converged** images: two independent halves of ``ref_spp / 2`` spp per setup
   (seeds :data:`CONVERGED_SEEDS`), one structure after the other, so each scene is
@@ -23,8 +24,9 @@ and reduces that same plan: nothing is resolved twice.
 
 from __future__ import annotations
 
+import dataclasses
 import types
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
 from mi_local.render import pass_seed
@@ -73,11 +75,28 @@ def converged_keys(setup: Setup, budget: Budget) -> tuple[str, str]:
                  for seed in CONVERGED_SEEDS)
 
 
+def traverse_keys(setup: Setup) -> tuple[tuple[str, str], ...]:
+    """(parameter, its ``mi.traverse`` key) for each of the setup's ``params``: a name
+    without a dot is the ``material``'s, a dotted one is the key itself (an object whose
+    parameter is set has an id in its scene: Mitsuba names one without an id after its
+    address)."""
+    return tuple((name, name if "." in name else f"material.{name}") for name in setup.params)
+
+
+def unit_key(renders: Callable, budget: Budget) -> str:
+    """The cache key of a table's render unit (:attr:`mi_local.study.spec.Table.renders`):
+    the function, the budget, the variant and the library versions."""
+    return make_key({"unit": f"{renders.__module__}.{renders.__qualname__}",
+                     "budget": dataclasses.asdict(budget), "variant": variant(),
+                     "versions": versions()})
+
+
 @dataclass(frozen=True)
 class Job:
     """One render unit: a converged half (``role`` "converged", ``seed`` its seed) or one
     timed ladder (``role`` "ladder", ``seed`` the seed index k, ``targets`` the converged
-    keys its rungs are compared with, ``batch`` the pair's batch it is timed in)."""
+    keys its rungs are compared with, ``batch`` the pair's batch it is timed in);
+    ``traverse``: where each of the setup's parameters goes (:func:`traverse_keys`)."""
 
     key: str
     setup: Setup
@@ -88,6 +107,7 @@ class Job:
     experiment: str
     targets: tuple[str, ...] = ()
     batch: int = -1
+    traverse: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -148,6 +168,12 @@ class ExperimentPlan:
         return self.experiment.name
 
     @property
+    def units(self) -> tuple[Callable, ...]:
+        """The render units of its tables, each once (tables may share one)."""
+        return tuple(dict.fromkeys(t.renders for t in self.experiment.tables
+                                   if t.renders is not None))
+
+    @property
     def resolved(self) -> Experiment:
         """The experiment with numbers in place of FittedAlpha (what figures draw)."""
         return replace(self.experiment, groups=[
@@ -194,7 +220,7 @@ def make(exp: Experiment, budget: Budget, cache: RenderCache) -> ExperimentPlan:
                 for key, seed in zip(converged_keys(setup, b), CONVERGED_SEEDS, strict=True):
                     converged.setdefault(key, Job(key, setup, render_key(
                         setup, b, b.half_spp(), seed)[1], b.half_spp(), seed, "converged",
-                        exp.name))
+                        exp.name, traverse=traverse_keys(setup)))
                 key = converged_keys(setup, b)[0]
                 targets.setdefault(key, {key})
                 keys.append(key)
@@ -217,7 +243,8 @@ def make(exp: Experiment, budget: Budget, cache: RenderCache) -> ExperimentPlan:
                     ladders.setdefault(side.ladders[k], Job(
                         side.ladders[k], side.setup, converged[side.halves[0]].structure_key,
                         b.ladder_max, k, "ladder", exp.name,
-                        tuple(sorted(targets[side.converged])), batch))
+                        tuple(sorted(targets[side.converged])), batch,
+                        traverse_keys(side.setup)))
                 batch += 1
             planned.append(PairPlan(pair, *sides, _fitted(declared)))
         sweep = (Sweep(group.sweep, tuple(p.x for p in group.pairs))

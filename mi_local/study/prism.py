@@ -344,22 +344,17 @@ def _run(budget_name: str) -> tuple[np.ndarray, dict]:
     return np.stack(whites), out
 
 
-def run_key(budget_name: str) -> str:
-    """What determines every render of the prism: the budget's sizes, the glass, the
-    variant and the library versions."""
-    from mi_local.study.cache import make_key
-    from mi_local.versions import versions
-
-    return make_key({"prism": 2, "sizes": SIZES[budget_name], "glass": GLASS,
-                     "exponent": GLOSSY_EXPONENT, "bands": BANDS, "variant": _VARIANT,
-                     "versions": versions()})
+def renders(budget) -> tuple[np.ndarray, dict]:
+    """The dispersion tables' render unit (:attr:`mi_local.study.spec.Table.renders`): every
+    render of the prism at ``budget``, as :func:`_run` gives it. The runner caches it and
+    a cluster runs it on a worker."""
+    return _run(budget.name)
 
 
-def run(budget_name: str, cache) -> dict:
-    """:func:`_run` through the report's :class:`~mi_local.study.cache.RenderCache`
-    (rendered once: the tables share it), with what follows from it: the sRGB images,
-    the bands by wavelength, the noise's relative variance, the geometry."""
-    whites, meta = cache.once(run_key(budget_name), lambda: _run(budget_name))
+def measurements(rendered: tuple[np.ndarray, dict]) -> dict:
+    """What the tables read, from :func:`renders`' output (as the cache gives it back):
+    the sRGB images, the bands by wavelength, the noise's relative variance, the geometry."""
+    whites, meta = rendered
     out = {**meta, "geometry": Geometry(ior.GLASSES[GLASS]),
            "points": np.asarray(meta["points"], dtype=np.float64),
            "images": {key: xyz_to_srgb(w.astype(np.float64))
@@ -373,9 +368,9 @@ def run(budget_name: str, cache) -> dict:
     return out
 
 
-def deviation_table(budget, cache) -> tuple[list[str], list[list[str]], dict, dict]:
+def deviation_table(budget, rendered) -> tuple[list[str], list[list[str]], dict, dict]:
     """Measured against analytic deviation per band, with the rendered spectra."""
-    r = run(budget.name, cache)
+    r = measurements(rendered)
     geo = r["geometry"]
     rows, numbers = [], {"glass": GLASS, "apex_deg": geo.apex, "theta1_deg": geo.theta1,
                          "screen_distance": SCREEN_DISTANCE, "bands": []}
@@ -413,9 +408,9 @@ def _span(r: dict, geo: Geometry) -> str:
     return f"{lo:.1f} to {hi:.1f}"
 
 
-def noise_table(budget, cache) -> tuple[list[str], list[list[str]], dict]:
+def noise_table(budget, rendered) -> tuple[list[str], list[list[str]], dict]:
     """The cost of the hero-wavelength collapse: noise times time, dispersive vs constant."""
-    r = run(budget.name, cache)
+    r = measurements(rendered)
     base = r["noise"]["constant"]["relvar_x_seconds"]
     rows, numbers = [], {"spp": r["noise_spp"], "seeds": r["seeds"]}
     const = r["noise"]["constant"]
@@ -435,9 +430,9 @@ def noise_table(budget, cache) -> tuple[list[str], list[list[str]], dict]:
     return cols, rows, numbers
 
 
-def blur_table(budget, cache) -> tuple[list[str], list[list[str]], dict]:
+def blur_table(budget, rendered) -> tuple[list[str], list[list[str]], dict]:
     """How far each band spreads on the screen (standard deviation, degrees)."""
-    r = run(budget.name, cache)
+    r = measurements(rendered)
     rows, numbers = [], {}
     for key in ("dispersive", "glossy"):
         spreads = [r["bands"][key][nm]["spread_deg"] for nm in BANDS]

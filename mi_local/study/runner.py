@@ -60,6 +60,8 @@ from mi_local.study.plan import (
     converged_keys,
     ladder_seed,
     render_key,
+    traverse_keys,
+    unit_key,
 )
 from mi_local.study.spec import Budget, Experiment
 
@@ -165,9 +167,10 @@ class Runner:
         if wanted == current:
             return
         params = mi.traverse(scene)
+        keys = dict(job.traverse)
         for name, value in wanted.items():
             if current.get(name) != value:
-                params[scenes.param_key(params, name, job.setup.label)] = value
+                params[scenes.param_key(params, keys[name], job.setup.label)] = value
         params.update()
         self._current[job.structure_key] = wanted
 
@@ -316,8 +319,9 @@ class Runner:
         measured.section["tables"] = []
         for table in exp.tables:
             self._set_desc(f"{exp.name}: table {table.name}")
-            columns, cells, numbers, *images = (table.compute(self.budget, self.cache)
-                                                if table.renders else table.compute(self.budget))
+            columns, cells, numbers, *images = (
+                table.compute(self.budget, self.table_renders(table.renders))
+                if table.renders is not None else table.compute(self.budget))
             measured.table_images[table.name] = images[0] if images else {}
             measured.section["tables"].append({
                 "name": table.name, "title": table.title, "note": table.note,
@@ -331,6 +335,11 @@ class Runner:
         measured.section["renders"] = len(jobs)
         measured.section["wall_seconds"] = time.perf_counter() - t_start
         return measured
+
+    def table_renders(self, renders: Callable) -> tuple[np.ndarray, dict]:
+        """A table's render unit, run here once and cached (:meth:`RenderCache.once`)."""
+        self._set_desc(f"rendering {renders.__qualname__}")
+        return self.cache.once(unit_key(renders, self.budget), lambda: renders(self.budget))
 
     def _compile_time(self, skey: str, lighting: bool = False) -> float | None:
         """The structure's compile seconds (or its lighting pass's: ``lighting``)."""
@@ -388,7 +397,8 @@ class Runner:
         hit = self.cache.load(key)
         if hit is not None:
             return hit[1]["mapping"]
-        job = Job(conv, pair.reference, skey, 0, 0, "fit", "")
+        job = Job(conv, pair.reference, skey, 0, 0, "fit", "",
+                  traverse=traverse_keys(pair.reference))
         e1, e2 = emp_halves
 
         def terms_at(alpha: float, spp: int, search: bool) -> np.ndarray:

@@ -211,20 +211,13 @@ def plugin_dict(spec: Mapping) -> dict:
     return out
 
 
-def param_key(params, name: str, label: str) -> str:
-    """The ``mi.traverse`` key for a setup's ``name``: ``material.NAME``, NAME itself, or
-    the one key that ends in ``.NAME`` (shapes without an id get generated names), each maybe + ``.value``."""
-    for key in (f"material.{name}", name):
-        for k in (key, f"{key}.value", f"{key}.value.value"):
-            if k in params:
-                return k
-    for suffix in (f".{name}", f".{name}.value", f".{name}.value.value"):
-        found = [k for k in params.keys() if k.endswith(suffix)]
-        if len(found) == 1:
-            return found[0]
-        if len(found) > 1:
-            raise KeyError(f"{label}: parameter {name!r} is ambiguous: {found}")
-    raise KeyError(f"{label}: no parameter {name!r} in the scene")
+def param_key(params, key: str, label: str) -> str:
+    """``key`` as ``mi.traverse`` holds it: the key itself, or the value of the texture it
+    names (``key.value``, ``key.value.value``: a float or spectrum texture's)."""
+    for k in (key, f"{key}.value", f"{key}.value.value"):
+        if k in params:
+            return k
+    raise KeyError(f"{label}: no parameter {key!r} in the scene")
 
 
 def structure(setup, res: int) -> dict:

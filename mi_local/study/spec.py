@@ -147,15 +147,18 @@ class Table:
     ``compute(budget)`` returns (column names, text cells per row, numbers); the
     numbers go to results.json, the cells to the page. It may return a fourth
     element, images to show with the table: {caption: (H, W, 3) linear sRGB array}.
-    A table that renders (``renders``) is called as ``compute(budget, cache)`` and keeps
-    its renders in the report's :class:`~mi_local.study.cache.RenderCache`.
+    A table that renders names its render unit, ``renders(budget) -> (float32 array,
+    JSON-able meta)``, a module-level function: the runner caches its output (tables with
+    the same ``renders`` share one run), a cluster runs it on a worker, and the table is
+    computed from it as ``compute(budget, rendered)``, ``rendered`` as the cache gives it
+    back.
     """
 
     name: str
     title: str
     compute: Callable[..., tuple]
     note: str = ""
-    renders: bool = False
+    renders: Callable[[Budget], tuple] | None = None
 
 
 @dataclass
