@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,14 @@ def make_key(fields: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
+def _plain(value):
+    """JSON for what ``json`` does not know: numpy scalars and arrays as numbers and lists
+    (NaN stays NaN), anything else as its text."""
+    if isinstance(value, (np.generic, np.ndarray)):
+        return value.tolist()
+    return str(value)
+
+
 def _digest(image: np.ndarray) -> str:
     return hashlib.sha256(np.ascontiguousarray(image).tobytes()).hexdigest()
 
@@ -48,6 +57,7 @@ class RenderCache:
         self.root = Path(root) if root is not None else default_root()
         self.enabled = enabled
         self.hits = self.misses = self.damaged = self.stored = 0
+        self._memo: dict[str, tuple[np.ndarray, dict]] = {}  # :meth:`once`, this run's
 
     def path(self, key: str) -> Path:
         return self.root / key[:2] / f"{key}.npz"
@@ -81,8 +91,27 @@ class RenderCache:
         meta = dict(meta, key=key, sha256=_digest(image))
         with atomic_path(self.path(key), suffix=".npz") as tmp:
             with open(tmp, "wb") as f:  # a file object: np.savez must not append ".npz"
-                np.savez(f, image=image, meta=np.array(json.dumps(meta, default=str)))
+                np.savez(f, image=image, meta=np.array(json.dumps(meta, default=_plain)))
         self.stored += 1
 
     def contains(self, key: str) -> bool:
         return self.enabled and self.path(key).exists()
+
+    def once(self, key: str, compute: Callable[[], tuple[np.ndarray, dict]]
+             ) -> tuple[np.ndarray, dict]:
+        """(image, meta) of ``key``: computed at most once per cache object (kept in
+        memory for this run, also with the cache disabled) and stored on disk. ``meta``
+        must be JSON-able; what comes back is what a later run loads (float32 image,
+        JSON meta without the cache's own ``key`` and ``sha256``)."""
+        if key not in self._memo:
+            hit = self.load(key)
+            if hit is None:
+                image, meta = compute()
+                image = np.ascontiguousarray(image, dtype=np.float32)
+                meta = json.loads(json.dumps(meta, default=_plain))  # as a later run reads it
+                self.store(key, image, meta)
+            else:
+                image, meta = hit[0], {k: v for k, v in hit[1].items()
+                                       if k not in ("key", "sha256")}
+            self._memo[key] = image, meta
+        return self._memo[key]

@@ -5,10 +5,13 @@ with one step moved: the renders. Planning, keys, the reduction into numbers
 and the cache stay on the client; what goes to the workers is
 
 * one task per converged **render unit** (setup = scene + parameters, variant,
-  spp, seed: a :class:`~mi_local.study.runner.Job`, keyed by its cache key);
+  spp, seed: a :class:`~mi_local.study.plan.Job`, keyed by its cache key);
 * one task per **ladder batch** (a pair's two timed A/B ladders at one seed
   index), so both sides of a timing comparison run on the same worker, in turn.
-  It depends on the converged images its rungs are measured against.
+  It depends on the converged images its rungs are measured against;
+* one task per table **render unit** (:attr:`mi_local.study.spec.Table.renders`: the
+  gradient fits, the dispersion prism), sent first: the largest units, which
+  the client ran alone before.
 
 A worker task is the runner's own ``render`` / ``render_ladders`` on a worker-local
 Runner without a cache (scenes stay loaded between tasks, as in-process), so a
@@ -43,7 +46,8 @@ import numpy as np
 from mi_local._cliutil import UsageError
 from mi_local.study import cluster
 from mi_local.study.cache import RenderCache, make_key
-from mi_local.study.runner import Job, Runner
+from mi_local.study.plan import ExperimentPlan, Job, PairPlan, converged_keys, unit_key
+from mi_local.study.runner import Runner
 from mi_local.study.spec import Budget
 from mi_local.versions import versions
 
@@ -120,6 +124,18 @@ def ladder_unit(variant: str, client_versions: dict, budget: Budget, jobs: Seque
         out = runner.render_ladders(jobs, images)
         return {"images": {k: (img, {**meta, **where}) for k, (img, meta) in out.items()},
                 "where": where, "compile": _compile_times(runner, jobs)}
+
+
+def table_unit(variant: str, client_versions: dict, budget: Budget, renders: Callable) -> dict:
+    """A worker task: a table's render unit, ``renders(budget)``. The worker drops the
+    scenes it holds first, as the in-process runner has when it reaches the tables."""
+    with cluster.RENDER_LOCK:
+        where = _enter(variant, client_versions)
+        for runner in _runners.values():
+            runner._scenes.clear()
+            runner._current.clear()
+        _experiment.clear()
+        return {"rendered": renders(budget), "where": where}
 
 
 # ------------------------------------------------------------ the client
@@ -213,14 +229,21 @@ class ClusterRunner(Runner):
         self._sent: dict[str, object] = {}  # converged key -> its future
         self._completed = None  # distributed.as_completed over the futures
         self._keys: dict[str, list[str]] = {}  # experiment -> its jobs' keys
+        self._units: dict[str, object] = {}  # a table render unit's cache key -> its future
 
     # ------------------------------------------------------------ sending
 
-    def submit(self, jobs: Sequence[Job]) -> None:
-        """Load the cache hits and send every other render unit and ladder batch."""
+    def submit(self, jobs: Sequence[Job], units: Sequence[Callable] = ()) -> None:
+        """Send the tables' render ``units`` the cache lacks (first: they are the longest),
+        load the cache hits and send every other render unit and ladder batch."""
         from distributed import as_completed
 
         args = (self.variant, self.versions, self.budget)
+        for renders in units:
+            key = unit_key(renders, self.budget)
+            if key not in self._units and not self.cache.contains(key):
+                self._units[key] = self.client.submit(
+                    table_unit, *args, renders, key=f"mi-local-unit-{key}", retries=RETRIES)
         batches: dict[tuple[str, int], list[Job]] = {}
         for job in jobs:
             self._keys.setdefault(job.experiment, []).append(job.key)
@@ -235,8 +258,8 @@ class ClusterRunner(Runner):
             else:
                 batches.setdefault((job.experiment, job.batch), []).append(job)
         scattered: dict[str, object] = {}
-        halves = {self._converged_key(j.setup): self._converged_keys(j.setup)
-                  for j in jobs if j.role == "converged"}
+        halves = {k[0]: k for k in (converged_keys(j.setup, self.budget)
+                                    for j in jobs if j.role == "converged")}
 
         def remote(k: str):
             if k in self._sent:
@@ -300,9 +323,11 @@ class ClusterRunner(Runner):
 
     def cancel(self) -> None:
         """Cancel every pending future (finished results are already cached)."""
-        if self._futures:
-            self.client.cancel(list(self._futures))
+        pending = [*self._futures, *self._units.values()]
+        if pending:
+            self.client.cancel(pending)
             self._futures.clear()
+            self._units.clear()
 
     # ------------------------------------------------------------ the runner's steps
 
@@ -310,28 +335,41 @@ class ClusterRunner(Runner):
         got = self._done.get(job.key)
         return got if got is not None else super().render(job)
 
+    def table_renders(self, renders: Callable) -> tuple[np.ndarray, dict]:
+        """A table's render unit: the worker's result, stored in the cache once (or, not
+        sent, a cache hit or a run here)."""
+        fut = self._units.pop(unit_key(renders, self.budget), None)
+        if fut is None:
+            return super().table_renders(renders)
+        self._set_desc(f"waiting for {renders.__qualname__}")
+        try:
+            result = fut.result()
+        except BaseException:
+            self.cancel()
+            raise
+        return self.cache.once(unit_key(renders, self.budget), lambda: result["rendered"])
+
     def render_ladders(self, jobs, converged):
         if all(j.key in self._done for j in jobs):
             return {j.key: self._done[j.key] for j in jobs}
         return super().render_ladders(jobs, converged)
 
-    def run(self, exp):
-        keys = self._keys.get(exp.name, [])
+    def run(self, plan: ExperimentPlan):
+        keys = self._keys.get(plan.name, [])
         self.wait_for(keys)
-        measured = super().run(exp)
+        measured = super().run(plan)
         for key in keys:  # bounded memory: keep what a later experiment still needs
             self._uses[key] -= 1
             if self._uses[key] <= 0:
                 self._done.pop(key, None)
         return measured
 
-    def _reduce_pair(self, pair, images, *args, **kwargs):
-        numbers, *rest = super()._reduce_pair(pair, images, *args, **kwargs)
-        emp, ref = self._converged_key(pair.empirical), self._converged_key(pair.reference)
+    def _reduce_pair(self, pp: PairPlan, images, *args, **kwargs):
+        numbers, *rest = super()._reduce_pair(pp, images, *args, **kwargs)
         timed_by = []
-        seeds = sorted(k for c, k in self._ladder_keys if c == emp)
-        for k in seeds:
-            e, r = images.get(self._ladder_keys[emp, k]), images.get(self._ladder_keys.get((ref, k)))
+        for k, (emp, ref) in enumerate(zip(pp.empirical.ladders, pp.reference.ladders,
+                                           strict=True)):
+            e, r = images.get(emp), images.get(ref)
             if e is None or r is None:
                 continue
             timed_by.append({"seed": k, "empirical": _where(e[1]), "reference": _where(r[1])})

@@ -153,17 +153,23 @@ class MappingFit:
 
 @dataclass(frozen=True)
 class Table:
-    """A table an experiment computes without rendering (e.g. the stability table).
+    """A table an experiment computes beside its pairs (e.g. the stability table).
 
     ``compute(budget)`` returns (column names, text cells per row, numbers); the
     numbers go to results.json, the cells to the page. It may return a fourth
     element, images to show with the table: {caption: (H, W, 3) linear sRGB array}.
+    A table that renders names its render unit, ``renders(budget) -> (float32 array,
+    JSON-able meta)``, a module-level function: the runner caches its output (tables with
+    the same ``renders`` share one run), a cluster runs it on a worker, and the table is
+    computed from it as ``compute(budget, rendered)``, ``rendered`` as the cache gives it
+    back.
     """
 
     name: str
     title: str
-    compute: Callable[[Budget], tuple[list[str], list[list[str]], object]]
+    compute: Callable[..., tuple]
     note: str = ""
+    renders: Callable[[Budget], tuple] | None = None
 
 
 @dataclass

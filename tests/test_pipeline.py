@@ -1,0 +1,167 @@
+"""The study pipeline's stages: the plan is made once and immutable, the runner executes
+it, drawing and the report read the results and never write into them."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mi_local.study import brdf
+from mi_local.study.cache import RenderCache
+
+UNIT_CALLS: list[str] = []
+
+
+def _unit(budget):
+    """A table render unit (a module-level function, as a cluster needs)."""
+    UNIT_CALLS.append(budget.name)
+    return np.arange(6, dtype=np.float32), {"n": 1.5, "pair": (1, 2)}
+
+
+def _table_a(budget, rendered):
+    return ["a"], [["x"]], {"n": rendered[1]["n"], "pair": rendered[1]["pair"]}
+
+
+def _table_b(budget, rendered):
+    return ["b"], [["y"]], {"sum": float(rendered[0].sum())}
+
+
+def test_an_experiment_is_resolved_and_planned_once_into_an_immutable_plan(tmp_path,
+                                                                          monkeypatch):
+    """plan.make fits the mapping and puts its numbers in place of FittedAlpha; the plan
+    carries the sweep axis and which parameter was fitted, cannot be changed, and the
+    runner executes it without resolving anything again."""
+    import dataclasses
+
+    from mi_local.study import mapping, plan
+    from mi_local.study.runner import Runner
+    from mi_local.study.spec import BUDGETS, Experiment, FittedAlpha, Group, MappingFit, Pair, Setup
+
+    b = BUDGETS["tiny"]
+    ps = (10.0, 100.0)
+    pairs = [Pair(f"p={p:g}", Setup("phong", overrides={"material": {
+        "type": "phong", "diffuse_reflectance": 0.0, "specular_reflectance": 1.0,
+        "exponent": 100.0}}, params={"exponent": p}),
+        Setup("roughconductor", overrides={"material": {
+            "type": "roughconductor", "material": "none", "distribution": "beckmann",
+            "alpha": 0.1}}, params={"alpha": FittedAlpha("phong", "beckmann", p)}), x=p)
+        for p in ps]
+    exp = Experiment("planned", "planned", groups=[Group("g", "g", pairs, sweep="p")],
+                     mapping=MappingFit(("phong",), ("beckmann",), ps=ps))
+    cache = RenderCache(tmp_path)
+    made = plan.make(exp, b, cache)
+    group = made.groups[0]
+    assert group.sweep == plan.Sweep("p", ps) and group.seeds == b.seeds
+    for pp, p in zip(group.pairs, ps, strict=True):
+        assert pp.fitted == plan.Fitted("alpha", FittedAlpha("phong", "beckmann", p))
+        alpha = pp.pair.reference.params["alpha"]
+        assert isinstance(alpha, float) and alpha == brdf.mapping_alpha(
+            dict(made.mapping), "phong", "beckmann", p)
+        assert len(pp.empirical.ladders) == b.seeds
+    assert {j.traverse for j in made.jobs} == {(("exponent", "material.exponent"),),
+                                               (("alpha", "material.alpha"),)}
+    assert len(made.jobs) == len({j.key for j in made.jobs}) == 2 * 2 * 2 + 2 * 2 * b.seeds
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        made.jobs[0].spp = 1  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        made.mapping["p"] = []  # type: ignore[index]
+
+    def again(*args):
+        raise AssertionError("the runner resolved the experiment again")
+
+    monkeypatch.setattr(mapping, "fit", again)
+    section = Runner(b, cache, progress=False).run(made).section
+    assert section["groups"][0]["sweep"] == "p"
+    assert [q["params_reference"]["alpha"] for q in section["groups"][0]["pairs"]] == [
+        pp.pair.reference.params["alpha"] for pp in group.pairs]
+    assert all(q["mapping"]["parameter"] == "alpha" for q in section["groups"][0]["pairs"])
+
+
+def test_drawing_reads_the_results_and_never_writes_into_them(tmp_path):
+    """figures.draw and replot, and report.write_report, return new data with the
+    paths and answers added; what they were given is left as it was."""
+    import copy
+
+    from mi_local.experiments import lambert_vs_diffuse
+    from mi_local.study import figures, plan, report
+    from mi_local.study.runner import Runner
+    from mi_local.study.spec import BUDGETS
+
+    exp = lambert_vs_diffuse.spec(BUDGETS["tiny"])
+    cache = RenderCache(tmp_path / "cache")
+    measured = Runner(BUDGETS["tiny"], cache, progress=False).run(
+        plan.make(exp, BUDGETS["tiny"], cache))
+    before = copy.deepcopy(measured.section)
+    drawn = figures.draw(measured, tmp_path / "out")
+    assert measured.section == before and "images" not in before["groups"][0]
+    assert drawn["groups"][0]["images"] and drawn["groups"][0]["figures"]
+    drawn_before = copy.deepcopy(drawn)
+    again = figures.replot(drawn, tmp_path / "out")
+    assert drawn == drawn_before and again == drawn
+    report.write_report(tmp_path / "out", [drawn], report.header_info("tiny"))
+    assert drawn == drawn_before and "answer" not in drawn
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert results["experiments"][0]["answer"]
+
+
+def test_compare_results_sees_numbers_and_leaves_timings_out():
+    from compare_results import differences
+
+    run = {"header": {"date": "d1", "cache": {"hits": 1}},
+           "summary": [{"experiment": "e", "group": "g", "bias_min": 0.5, "time_to_1pct": 2.0}],
+           "experiments": [{"name": "e", "groups": [{"pairs": [{
+               "metrics": {"relmse": 0.25}, "speed_ratio": {"value": 1.0},
+               "convergence": {"time_median": [1.0], "slope_own": -1.0,
+                               "slope_own_spp": -0.9}}]}]}]}
+    timing = json.loads(json.dumps(run))
+    timing["header"].update(date="d2", cache={"hits": 7})
+    pair = timing["experiments"][0]["groups"][0]["pairs"][0]
+    pair["speed_ratio"]["value"] = 1.5
+    pair["convergence"].update(time_median=[3.0], slope_own=-0.5)
+    timing["summary"][0]["time_to_1pct"] = 9.0
+    assert differences(run, timing) == []
+    changed = json.loads(json.dumps(timing))
+    changed["experiments"][0]["groups"][0]["pairs"][0]["convergence"]["slope_own_spp"] = -0.8
+    changed["summary"][0]["bias_min"] = 0.5000001
+    assert len(differences(run, changed)) == 2
+    other = {**run, "experiments": run["experiments"] + [{"name": "f", "x": 1.0}]}
+    assert differences(run, other) == []  # only the experiments both runs hold
+
+
+def test_tables_share_their_render_unit_once_and_a_rerun_reads_it_from_the_cache(tmp_path):
+    from mi_local.study import plan
+    from mi_local.study.runner import Runner
+    from mi_local.study.spec import BUDGETS, Experiment, Table
+
+    b = BUDGETS["tiny"]
+    exp = Experiment("units", "units", tables=[Table("a", "A", _table_a, renders=_unit),
+                                               Table("b", "B", _table_b, renders=_unit)])
+    UNIT_CALLS.clear()
+    sections = []
+    for _ in range(2):  # the second run: a new cache object on the same folder
+        cache = RenderCache(tmp_path)
+        made = plan.make(exp, b, cache)
+        assert made.units == (_unit,)
+        sections.append(Runner(b, cache, progress=False).run(made).section["tables"])
+    assert UNIT_CALLS == ["tiny"]
+    assert sections[0] == sections[1]
+    # the first run, too, reads the unit as the cache gives it back (a tuple is a list)
+    assert [t["numbers"] for t in sections[0]] == [{"n": 1.5, "pair": [1, 2]}, {"sum": 15.0}]
+
+
+def test_the_plan_says_where_each_parameter_goes():
+    """A bare name is the material's, a dotted one the traverse key itself; a texture's
+    value is found under it, and a key the scene lacks is named with its setup."""
+    from mi_local.study import plan, scenes
+    from mi_local.study.spec import Setup
+
+    setup = Setup("s", params={"exponent": 10.0, "glass.bsdf.scale": 2.0})
+    assert plan.traverse_keys(setup) == (("exponent", "material.exponent"),
+                                         ("glass.bsdf.scale", "glass.bsdf.scale"))
+    params = {"material.exponent": 1.0, "material.alpha.value": 0.1}
+    assert scenes.param_key(params, "material.alpha", "s") == "material.alpha.value"
+    assert scenes.param_key(params, "material.exponent", "s") == "material.exponent"
+    with pytest.raises(KeyError, match="s: no parameter 'bsdf.scale'"):
+        scenes.param_key(params, "bsdf.scale", "s")  # no guessing by suffix
