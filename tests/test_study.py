@@ -400,8 +400,12 @@ def test_ladder_warm_up_only_where_it_is_cold(tmp_path, monkeypatch):
     exp = lambert_vs_diffuse.spec(BUDGETS["tiny"])
     exp.brdf = []
     seeds = exp.groups[0].seed_count(BUDGETS["tiny"])
-    runner = Runner(BUDGETS["tiny"], RenderCache(tmp_path, enabled=False), progress=False)
-    runner.run(exp)
+    from mi_local.study import plan
+
+    def run(exp, cache):
+        Runner(BUDGETS["tiny"], cache, progress=False).run(plan.make(exp, BUDGETS["tiny"], cache))
+
+    run(exp, RenderCache(tmp_path, enabled=False))
     assert seeds > 1 and len(warm) == 2  # seed 0 of each side, none of the later seeds
     # a sweep: the second pair's parameters change, so its first seed warms up again
     lam = {"type": "lambert", "reflectance": 0.5}
@@ -411,7 +415,7 @@ def test_ladder_warm_up_only_where_it_is_cold(tmp_path, monkeypatch):
                         params={"reflectance": r})) for r in (0.3, 0.6)]
     exp.groups = [Group("sweep", "sweep", pairs)]
     warm.clear()
-    Runner(BUDGETS["tiny"], RenderCache(tmp_path / "b", enabled=False), progress=False).run(exp)
+    run(exp, RenderCache(tmp_path / "b", enabled=False))
     assert len(warm) == 4
 
 
