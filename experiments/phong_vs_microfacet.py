@@ -12,7 +12,8 @@ sqrt(2/(4p+2)) for Phong's mirror-direction lobe), a fit weighted by the
 direction pairs this scene's image sees, and an image-space fit are measured
 beside it, so the gap left is the lobe's shape, not a poor mapping. The
 sweep sets ``exponent`` and ``alpha`` in place on loaded scenes: one kernel
-per model, no recompilation along the sweep.
+per model, no recompilation along the sweep. The quick report sweeps the
+conductor with Beckmann only; the full report all four references.
 """
 
 from __future__ import annotations
@@ -44,6 +45,12 @@ DISTRIBUTIONS = ("beckmann", "ggx")
 #: the distributions each budget sweeps: quick keeps its 3-minute budget with Beckmann only
 #: (the GGX groups double this experiment, the report's most expensive one)
 SWEPT_DISTRIBUTIONS = {"tiny": DISTRIBUTIONS, "quick": ("beckmann",), "full": DISTRIBUTIONS}
+#: the references each budget sweeps: quick keeps the F = 1 conductor (the pure lobe, the
+#: comparison Walter's mapping and Ngan's question are about); the plastic's diffuse base
+#: and Fresnel are the full report's (with them, and converged images at 512 spp, this
+#: experiment took 60.8 s of a 206-s cold quick report; without, at 256 spp, 22.3 s of 152)
+SWEPT_KINDS = {"tiny": ("conductor", "plastic"), "quick": ("conductor",),
+               "full": ("conductor", "plastic")}
 
 
 def empirical(model: str, norm: str, kind: str) -> dict:
@@ -93,7 +100,7 @@ def spec(budget: Budget) -> Experiment:
     groups = []
     for model in MODELS:
         for norm in NORMALIZATIONS:
-            for kind in ("conductor", "plastic"):
+            for kind in SWEPT_KINDS[budget.name]:
                 for dist in SWEPT_DISTRIBUTIONS[budget.name]:
                     ref_name = f"rough{kind} {dist}"
                     pairs = [Pair(f"{model} {norm} vs {ref_name}, p={p:g}",

@@ -57,7 +57,8 @@ class Budget:
 
 BUDGETS: dict[str, Budget] = {
     "tiny": Budget("tiny", 24, 64, 16, (24, 8, 8), 48, 1 << 12, seeds=3),
-    "quick": Budget("quick", 64, 512, 64, (48, 16, 16), 96, 1 << 16, seeds=3, rung=4),
+    # quick: converged images of 256 spp (two halves of 128), 4x the top rung's
+    "quick": Budget("quick", 64, 256, 64, (48, 16, 16), 96, 1 << 16, seeds=3, rung=4),
     # full: 6 seeds of a ladder to 128 spp. The converged images hold 4x the top rung's
     # samples: their noise no longer enters the squared bias (two independent halves),
     # only its interval (1024 spp, 8 seeds and a sixth exponent in phong_vs_microfacet
