@@ -281,7 +281,16 @@ def test_sampling_answer_is_one_sentence_over_every_group():
     text = findings.answer(sec)
     assert text.startswith("lobe+MIS reaches 1% relMSE first in 3 of 3 cases (200 ms to 300 ms)")
     assert "cosine+MIS 1.05x to 10x (tied at every equal time in 1 of 2)" in text
-    assert "lobe only 150x to 200x" in text and "cosine+MIS never in 1" in text
+    assert "lobe only 150x to 200x" in text
+    assert "not reached within 10000x the ladder's longest render: cosine+MIS in 1 case" in text
+    far = _overlay("m_p1e5", {"m lobe+MIS": 0.3, "m cosine+MIS": 3e20, "m lobe only": 60.0})
+    for p in far["pairs"]:
+        p["convergence"]["time_emp"] = [0.01, 0.1, 0.4]
+    text = findings.answer({**sec, "groups": [*sec["groups"], far]})
+    assert "e+2" not in text and "render: cosine+MIS in 2 cases." in text
+    group_text = findings.finding(far)
+    assert "e+2" not in group_text
+    assert group_text.endswith("not converging at a usable rate within the budget: m cosine+MIS")
     assert text.count(". ") == 0 and text.endswith(".")  # one sentence
 
 

@@ -121,7 +121,11 @@ def _finding(group: dict) -> str:
     conv = [p["convergence"] for p in pairs]
     biases = [c["bias"] for c in conv]
     if group["overlay"]:
-        times = [(c["time_to_target"], p["empirical"]) for c, p in zip(conv, pairs, strict=True)]
+        # an extrapolation far past the ladder is no time (see FAR)
+        times = [(None if c["time_to_target"] is not None and c["time_to_target"]
+                  > FAR * max(c.get("time_emp") or [c["time_to_target"]])
+                  else c["time_to_target"], p["empirical"])
+                 for c, p in zip(conv, pairs, strict=True)]
         reach = sorted((t, n) for t, n in times if t is not None)
         never = [n for t, n in times if t is None]
         if not reach:
@@ -271,14 +275,20 @@ def _ngan_answer(sec: dict) -> str:
             classic = sum("classic" in g["name"] and "plastic" not in g["name"]
                           for g, _ in apart)
             rest = len(apart) - plastic - classic
+            def lobes(k: int, what: str) -> str:
+                return f"{k} {what.replace('lobes', 'lobe') if k == 1 else what}"
+
             where = [f"{plastic} against roughplastic"] if plastic else []
-            where += [f"{classic} classic lobes against the conductor"] if classic else []
-            where += [f"{rest} energy-normalized lobes against the conductor"] if rest else []
+            where += [lobes(classic, "classic lobes against the conductor")] if classic else []
+            where += [lobes(rest, "energy-normalized lobes against the conductor")] if rest \
+                else []
+            why = ["the plastic's diffuse base and Fresnel"] if plastic else []
+            why += ["the classic lobe's missing normalization"] if classic else []
+            why += ["a lobe's tail off the directions the image samples densely"] if rest \
+                else []
             text += (f"; they part at {len(apart)} ({_join(where)}), where the image holds "
-                     "what a fit of the pure lobe to the F = 1 conductor cannot see (the "
-                     "plastic's diffuse base and Fresnel, the classic lobe's missing "
-                     "normalization, or a lobe's tail off the directions the image samples "
-                     "densely)")
+                     "what a fit of the pure lobe to the F = 1 conductor cannot see: "
+                     + (_join(why) if len(why) < 3 else ", ".join(why[:-1]) + " or " + why[-1]))
         sentences.append(text + ".")
     classic = [p for g, p in _pairs(sec, model="blinnphong_classic_conductor")]
     energy = [p for g, p in _pairs(sec, model="blinnphong_energy_conductor")]
@@ -380,6 +390,11 @@ def _generic_answer(sec: dict) -> str:
     return " ".join(sentences)
 
 
+#: an extrapolated time to 1 % beyond this multiple of the ladder's longest render is
+#: reported as not reached (a flat slope extrapolated gave 2e24x in a quick report)
+FAR = 1e4
+
+
 def _strategy(label: str, prefix: str) -> str:
     return label[len(prefix):].strip() if label.startswith(prefix) else label
 
@@ -411,6 +426,10 @@ def _sampling_answer(sec: dict) -> str:
         best_t, best, _ = reach[0]
         first.setdefault(best, []).append(best_t)
         for t, n, p in reach[1:]:
+            longest = max(p["convergence"].get("time_emp") or [t])
+            if t > FAR * longest:  # a slope extrapolated that far says nothing
+                never[n] = never.get(n, 0) + 1
+                continue
             ratios.setdefault(n, []).append(t / best_t)
             extrapolated += bool(p["convergence"].get("time_to_target_extrapolated"))
             rows = p["convergence"].get("equal_time") or []
@@ -435,7 +454,9 @@ def _sampling_answer(sec: dict) -> str:
     if extrapolated:
         sentence += " (past the ladder's longest render the times are extrapolated)"
     if never:
-        sentence += "; " + _join([f"{k} never in {v}" for k, v in never.items()])
+        sentence += (f"; not reached within {FAR:g}x the ladder's longest render: "
+                     + _join([f"{k} in {v} {'case' if v == 1 else 'cases'}"
+                              for k, v in never.items()]))
     return sentence + "."
 
 
