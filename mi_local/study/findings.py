@@ -438,8 +438,12 @@ def _sampling_answer(sec: dict) -> str:
     if not first:
         return "No strategy reaches 1% relMSE within the budget."
     n = len(groups)
-    parts = [f"{k} reaches 1% relMSE first in {len(v)} of {n} cases "
-             f"({fmt_t(min(v))} to {fmt_t(max(v))})"
+    def times(v: list[float]) -> str:
+        lo, hi = fmt_t(min(v)), fmt_t(max(v))
+        return lo if lo == hi else f"{lo} to {hi}"
+
+    parts = [f"{k} reaches 1% relMSE first in {len(v)} of {n} {'case' if n == 1 else 'cases'} "
+             f"({times(v)})"
              for k, v in sorted(first.items(), key=lambda kv: -len(kv[1]))]
     others = []
     for k, r in sorted(ratios.items(), key=lambda kv: min(kv[1])):
