@@ -116,26 +116,40 @@ def _verdicts(group: dict) -> str:
     return "; ".join(parts) + f" (margin {EQUIVALENCE_MARGIN:g})"
 
 
+#: an extrapolated time to 1 % beyond this multiple of the ladder's longest render is
+#: reported as not reached (a flat slope extrapolated gave 2e24x in a quick report)
+FAR = 1e4
+
+
+def _time_to_target(conv: dict) -> float | None:
+    """A pair's time to 1 % relMSE; None where it never gets there, or where the time is
+    extrapolated beyond FAR x its ladder's longest render (a slope that far says nothing)."""
+    t = conv["time_to_target"]
+    if t is None or t > FAR * max(conv.get("time_emp") or [t]):
+        return None
+    return t
+
+
+def _tied_throughout(pair: dict, reference: str | None) -> bool:
+    """Every equal-time row of a strategy other than the reference is a tie with it: it is
+    then not declared slower or faster, whatever its time to 1 % says."""
+    rows = pair["convergence"].get("equal_time") or []
+    return pair["empirical"] != reference and bool(rows) and all(
+        r["winner"] == "tie" for r in rows)
+
+
 def _finding(group: dict) -> str:
     pairs = group["pairs"]
     conv = [p["convergence"] for p in pairs]
     biases = [c["bias"] for c in conv]
     if group["overlay"]:
-        # an extrapolation far past the ladder is no time (see FAR)
-        times = [(None if c["time_to_target"] is not None and c["time_to_target"]
-                  > FAR * max(c.get("time_emp") or [c["time_to_target"]])
-                  else c["time_to_target"], p["empirical"])
-                 for c, p in zip(conv, pairs, strict=True)]
+        times = [(_time_to_target(c), p["empirical"]) for c, p in zip(conv, pairs, strict=True)]
         reach = sorted((t, n) for t, n in times if t is not None)
         never = [n for t, n in times if t is None]
         if not reach:
             return "no strategy reaches 1% relMSE: " + ", ".join(never)
-        # a strategy whose every equal-time row is a tie with the reference strategy is
-        # not declared slower or faster than it, whatever its time to 1% says
         reference = pairs[0].get("reference", "the reference")
-        tied = {p["empirical"] for c, p in zip(conv, pairs, strict=True)
-                if p["empirical"] != reference and c.get("equal_time")
-                and all(r["winner"] == "tie" for r in c["equal_time"])}
+        tied = {p["empirical"] for p in pairs if _tied_throughout(p, reference)}
         extrapolated = {p["empirical"] for c, p in zip(conv, pairs, strict=True)
                         if c.get("time_to_target_extrapolated")}
         best_t, best = reach[0]
@@ -390,11 +404,6 @@ def _generic_answer(sec: dict) -> str:
     return " ".join(sentences)
 
 
-#: an extrapolated time to 1 % beyond this multiple of the ladder's longest render is
-#: reported as not reached (a flat slope extrapolated gave 2e24x in a quick report)
-FAR = 1e4
-
-
 def _strategy(label: str, prefix: str) -> str:
     return label[len(prefix):].strip() if label.startswith(prefix) else label
 
@@ -415,7 +424,7 @@ def _sampling_answer(sec: dict) -> str:
         prefix = labels[0].split(" ")[0] + " " if len({x.split(" ")[0] for x in labels}) == 1 \
             else ""
         reference = g["pairs"][0].get("reference")
-        timed = [(p["convergence"]["time_to_target"], _strategy(p["empirical"], prefix), p)
+        timed = [(_time_to_target(p["convergence"]), _strategy(p["empirical"], prefix), p)
                  for p in g["pairs"]]
         reach = sorted((t, n, p) for t, n, p in timed if t is not None)
         for t, n, _ in timed:
@@ -426,14 +435,9 @@ def _sampling_answer(sec: dict) -> str:
         best_t, best, _ = reach[0]
         first.setdefault(best, []).append(best_t)
         for t, n, p in reach[1:]:
-            longest = max(p["convergence"].get("time_emp") or [t])
-            if t > FAR * longest:  # a slope extrapolated that far says nothing
-                never[n] = never.get(n, 0) + 1
-                continue
             ratios.setdefault(n, []).append(t / best_t)
             extrapolated += bool(p["convergence"].get("time_to_target_extrapolated"))
-            rows = p["convergence"].get("equal_time") or []
-            if p["empirical"] != reference and rows and all(r["winner"] == "tie" for r in rows):
+            if _tied_throughout(p, reference):
                 ties[n] = ties.get(n, 0) + 1
     if not first:
         return "No strategy reaches 1% relMSE within the budget."
