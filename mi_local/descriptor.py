@@ -12,7 +12,7 @@ declaration alone, the base class
 * writes ``to_string`` (:func:`describe_params`);
 
 and the documentation and the tests read it too: the docstring's parameter
-table (:func:`rst_table`, checked by tests/test_registry.py), the README's plugin
+table (:func:`rst_table`, checked by tests/test_descriptors.py), the README's plugin
 table (:func:`markdown_table`, ``mi-local plugins --markdown``), and
 the variant, texture, gradient, stability and benchmark coverage, which iterate
 over the registered plugins.
@@ -39,7 +39,6 @@ from mi_local.params import (
     check_texel_values,
     check_texture,
     get_choice,
-    get_float,
     opaque,
     scalar,
 )
@@ -186,11 +185,7 @@ class Param:
         except (TypeError, ValueError):
             what = "a number or a texture" if self.textured else "a number"
             raise ParameterError(plugin, name, f"must be {what} (got {raw!r})") from None
-        if value == math.inf and self.inf_hint:
-            raise ParameterError(plugin, name, f"is inf: {self.inf_hint}")
-        lo, hi = self.bounds()
-        value = get_float(props, plugin, name, self.default, minimum=lo, strict=self.strict,
-                          maximum=hi, allow_inf=self.allow_inf)
+        self.validate(plugin, value)
         return opaque(value) if self.opaque else value
 
     # ------------------------------------------------------------- checking

@@ -57,15 +57,6 @@ def check_float(
     return value
 
 
-def get_float(props: mi.Properties, plugin: str, name: str, default: float, **checks) -> float:
-    value = props.get(name, default)
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(plugin, name, f"must be a number (got {value!r})") from None
-    return check_float(plugin, name, value, **checks)
-
-
 def get_choice(props: mi.Properties, plugin: str, name: str, default: str, choices: Sequence[str]) -> str:
     value = str(props.get(name, default))
     if value not in choices:
