@@ -18,6 +18,10 @@ mi_local.register("llvm_ad_rgb")  # test modules use mi.* types at import time
 
 @pytest.fixture(autouse=True)
 def variant():
-    """Each test starts in llvm_ad_rgb with all plugins registered."""
+    """Each test starts in llvm_ad_rgb with all plugins registered, and ends in it: a
+    module's fixtures are set up before this one, so a test that switched to scalar_rgb
+    would otherwise leave them its variant (test_study's report, right after
+    test_gradients_bsdf's scalar test, failed so)."""
     mi_local.register("llvm_ad_rgb")
     yield mi.variant()
+    mi_local.register("llvm_ad_rgb")
