@@ -51,7 +51,7 @@ def spec(budget: Budget) -> Experiment:
         groups=[Group("limits", "extreme settings vs their limits, material_preview.xml "
                       "under path", pairs)],
         tables=[Table("stability", "The stability table: one row per case and plugin",
-                      stability_table,
+                      stability_table, renders=stability_rows,
                       note="Each case runs N evaluations through the plugin; 'worst finite' is "
                            "the largest finite output, 'consistency' compares weight with "
                            "eval/pdf and the sampled pdf with pdf(). The fast rows run in "
@@ -60,12 +60,21 @@ def spec(budget: Budget) -> Experiment:
     )
 
 
-def stability_table(budget: Budget) -> tuple[list[str], list[list[str]], dict]:
-    """The table's columns, cells and rows (for results.json): the fast rows in quick
-    mode, all rows (with renders) in full mode."""
+def stability_rows(budget: Budget):
+    """The table's render unit (the runner caches it, a cluster runs it on a worker):
+    the fast rows in quick mode, all rows (with renders) in full mode, in its meta."""
+    import numpy as np
+
     from mi_local import stability
 
-    rows = stability.run(quick=not budget.full)
+    return np.zeros(1, np.float32), {"rows": stability.run(quick=not budget.full)}
+
+
+def stability_table(budget: Budget, rendered) -> tuple[list[str], list[list[str]], dict]:
+    """The table's columns, cells and rows (for results.json) from :func:`stability_rows`."""
+    from mi_local import stability
+
+    rows = rendered[1]["rows"]
     return (list(stability.COLUMNS), [stability.row_cells(r) for r in rows],
             {"summary": stability.summary(rows), "rows": rows})
 

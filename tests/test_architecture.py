@@ -19,8 +19,9 @@ MAX_LINES = 600
 #: a lower layer (or, in layer 0, of its own); see ARCHITECTURE.md
 STUDY_LAYERS = {
     "spec": 0, "resources": 0, "scenes": 0, "cache": 0, "convergence": 0, "brdf": 0, "prism": 0,
-    "cluster": 0, "mapping": 0, "findings": 0, "viewer": 0, "plan": 0,
-    "runner": 1, "bench": 2, "figures": 2, "distributed": 2, "page": 2, "report": 3, "cli": 4,
+    "cluster": 0, "mapping": 0, "findings": 0, "viewer": 0, "plan": 0, "reduce": 0,
+    "execute": 1,
+    "runner": 2, "bench": 3, "figures": 3, "distributed": 3, "page": 3, "report": 4, "cli": 5,
 }
 PLUGIN_PACKAGES = ("mi_local.bsdfs", "mi_local.emitters", "mi_local.integrators")
 CLI_MODULES = ("mi_local.cli", "mi_local.study.cli", "mi_local.stability.cli",

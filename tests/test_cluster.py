@@ -139,7 +139,7 @@ def test_killed_worker_costs_a_retry_only(in_process, bare_cluster, tmp_path, mo
         while time.time() < deadline and not killed:
             if len(stored) >= 3:  # mid-run: some results are in, a ladder is rendering
                 busy = {a: pid for a, (pid, tasks) in client.run(running).items()
-                        if any(t.startswith("mi-local-ladders") for t in tasks)}
+                        if any(t.startswith("mi-local-ladder-") for t in tasks)}
                 for pid in list(busy.values())[:1]:
                     os.kill(pid, signal.SIGKILL)
                     killed.append(pid)
@@ -164,8 +164,8 @@ def test_a_worker_that_cannot_be_set_up_says_why(bare_cluster):
     from mi_local.study.spec import BUDGETS
 
     with pytest.raises(mcluster.WorkerSetupError, match="install the same versions"):
-        client.submit(dist.render_unit, "llvm_ad_rgb", {"mitsuba": "0.0"}, BUDGETS["tiny"],
-                      None, pure=False).result()
+        client.submit(dist.run_task, "llvm_ad_rgb", {"mitsuba": "0.0"}, BUDGETS["tiny"],
+                      None, {}, pure=False).result()
 
 
 def test_bad_cluster_options_name_the_flag(tmp_path, capsys, monkeypatch):
@@ -220,10 +220,13 @@ def test_a_worker_holds_one_experiments_scenes_at_a_time():
     from mi_local.study import distributed as dist
     from mi_local.study.spec import BUDGETS
 
-    runner = dist._worker_runner(BUDGETS["tiny"], "first")
-    runner._scenes["structure"] = object()
-    assert dist._worker_runner(BUDGETS["tiny"], "first")._scenes
-    assert dist._worker_runner(BUDGETS["tiny"], "second") is runner and not runner._scenes
+    renderer = dist.worker_renderer(BUDGETS["tiny"])
+    renderer.enter("first")
+    renderer._scenes["structure"] = object()
+    renderer.enter("first")
+    assert renderer._scenes
+    renderer.enter("second")
+    assert dist.worker_renderer(BUDGETS["tiny"]) is renderer and not renderer._scenes
 
 
 def test_a_tables_render_unit_runs_on_a_worker_and_the_client_caches_it(bare_cluster,
@@ -233,16 +236,19 @@ def test_a_tables_render_unit_runs_on_a_worker_and_the_client_caches_it(bare_clu
     tracing adds its splats atomically, so their order, and the last bits, vary from run
     to run (in-process too): the comparison allows for that, far below a pixel."""
     from mi_local.study import distributed as dist
-    from mi_local.study import plan, prism
+    from mi_local.study import execute, plan, prism
     from mi_local.study.spec import BUDGETS
 
     _, client = bare_cluster
     b = BUDGETS["tiny"]
     cache = RenderCache(tmp_path)
-    runner = dist.ClusterRunner(b, cache, client, progress=False)
-    runner.submit([], [prism.renders])
-    assert list(runner._units) == [plan.unit_key(prism.renders, b)]
-    whites, meta = runner.table_renders(prism.renders)
+    executor = dist.DaskExecutor(b, cache, client)
+    key = plan.unit_key(prism.renders, b)
+    unit = execute.Unit("table", (key,), execute.table_unit, (key, prism.renders),
+                        label="prism")
+    executor.submit([unit])
+    assert list(executor._making) == [key]
+    whites, meta = executor.result(unit)[key]
     assert cache.stored == 1 and cache.contains(plan.unit_key(prism.renders, b))
     here, mine = prism.renders(b)
     assert whites.shape == here.shape

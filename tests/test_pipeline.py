@@ -30,9 +30,9 @@ def _table_b(budget, rendered):
 
 def test_an_experiment_is_resolved_and_planned_once_into_an_immutable_plan(tmp_path,
                                                                           monkeypatch):
-    """plan.make fits the mapping and puts its numbers in place of FittedAlpha; the plan
-    carries the sweep axis and which parameter was fitted, cannot be changed, and the
-    runner executes it without resolving anything again."""
+    """Runner.plan fits the mapping (an executor unit) and plan.make puts its numbers in
+    place of FittedAlpha; the plan carries the sweep axis and which parameter was fitted,
+    cannot be changed, and the runner executes it without resolving anything again."""
     import dataclasses
 
     from mi_local.study import mapping, plan
@@ -51,7 +51,10 @@ def test_an_experiment_is_resolved_and_planned_once_into_an_immutable_plan(tmp_p
     exp = Experiment("planned", "planned", groups=[Group("g", "g", pairs, sweep="p")],
                      mapping=MappingFit(("phong",), ("beckmann",), ps=ps))
     cache = RenderCache(tmp_path)
-    made = plan.make(exp, b, cache)
+    with pytest.raises(ValueError, match="planned: its MappingFit must be fitted"):
+        plan.make(exp, b)
+    runner = Runner(b, cache, progress=False)
+    made = runner.plan(exp)
     group = made.groups[0]
     assert group.sweep == plan.Sweep("p", ps) and group.seeds == b.seeds
     for pp, p in zip(group.pairs, ps, strict=True):
@@ -71,8 +74,10 @@ def test_an_experiment_is_resolved_and_planned_once_into_an_immutable_plan(tmp_p
     def again(*args):
         raise AssertionError("the runner resolved the experiment again")
 
-    monkeypatch.setattr(mapping, "fit", again)
-    section = Runner(b, cache, progress=False).run(made).section
+    monkeypatch.setattr(mapping, "fit_unit", again)
+    monkeypatch.setattr(mapping, "run_fit", again)
+    monkeypatch.setattr(plan, "make", again)
+    section = runner.run(made).section
     assert section["groups"][0]["sweep"] == "p"
     assert [q["params_reference"]["alpha"] for q in section["groups"][0]["pairs"]] == [
         pp.pair.reference.params["alpha"] for pp in group.pairs]
@@ -85,14 +90,13 @@ def test_drawing_reads_the_results_and_never_writes_into_them(tmp_path):
     import copy
 
     from mi_local.experiments import lambert_vs_diffuse
-    from mi_local.study import figures, plan, report
+    from mi_local.study import figures, report
     from mi_local.study.runner import Runner
     from mi_local.study.spec import BUDGETS
 
     exp = lambert_vs_diffuse.spec(BUDGETS["tiny"])
-    cache = RenderCache(tmp_path / "cache")
-    measured = Runner(BUDGETS["tiny"], cache, progress=False).run(
-        plan.make(exp, BUDGETS["tiny"], cache))
+    runner = Runner(BUDGETS["tiny"], RenderCache(tmp_path / "cache"), progress=False)
+    measured = runner.run(runner.plan(exp))
     before = copy.deepcopy(measured.section)
     drawn = figures.draw(measured, tmp_path / "out")
     assert measured.section == before and "images" not in before["groups"][0]
@@ -131,7 +135,6 @@ def test_compare_results_sees_numbers_and_leaves_timings_out():
 
 
 def test_tables_share_their_render_unit_once_and_a_rerun_reads_it_from_the_cache(tmp_path):
-    from mi_local.study import plan
     from mi_local.study.runner import Runner
     from mi_local.study.spec import BUDGETS, Experiment, Table
 
@@ -141,10 +144,10 @@ def test_tables_share_their_render_unit_once_and_a_rerun_reads_it_from_the_cache
     UNIT_CALLS.clear()
     sections = []
     for _ in range(2):  # the second run: a new cache object on the same folder
-        cache = RenderCache(tmp_path)
-        made = plan.make(exp, b, cache)
+        runner = Runner(b, RenderCache(tmp_path), progress=False)
+        made = runner.plan(exp)
         assert made.units == (_unit,)
-        sections.append(Runner(b, cache, progress=False).run(made).section["tables"])
+        sections.append(runner.run(made).section["tables"])
     assert UNIT_CALLS == ["tiny"]
     assert sections[0] == sections[1]
     # the first run, too, reads the unit as the cache gives it back (a tuple is a list)

@@ -389,21 +389,21 @@ def test_ladder_warm_up_only_where_it_is_cold(tmp_path, monkeypatch):
     """Each setup's first seed starts with an untimed 1-spp warm-up pass; a later seed
     only where the parameters changed since the last seed's passes."""
     from mi_local.experiments import lambert_vs_diffuse
-    from mi_local.study import runner as runner_mod
-    from mi_local.study.runner import WARM_SEED, Runner
+    from mi_local.study import execute
+    from mi_local.study.execute import WARM_SEED
+    from mi_local.study.runner import Runner
     from mi_local.study.spec import BUDGETS, Group, Pair, Setup
 
     warm = []
-    render_once = runner_mod.render_once
-    monkeypatch.setattr(runner_mod, "render_once", lambda scene, spp, seed, *a: (
+    render_once = execute.render_once
+    monkeypatch.setattr(execute, "render_once", lambda scene, spp, seed, *a: (
         warm.append(seed) if seed == WARM_SEED else None) or render_once(scene, spp, seed, *a))
     exp = lambert_vs_diffuse.spec(BUDGETS["tiny"])
     exp.brdf = []
     seeds = exp.groups[0].seed_count(BUDGETS["tiny"])
-    from mi_local.study import plan
-
     def run(exp, cache):
-        Runner(BUDGETS["tiny"], cache, progress=False).run(plan.make(exp, BUDGETS["tiny"], cache))
+        runner = Runner(BUDGETS["tiny"], cache, progress=False)
+        runner.run(runner.plan(exp))
 
     run(exp, RenderCache(tmp_path, enabled=False))
     assert seeds > 1 and len(warm) == 2  # seed 0 of each side, none of the later seeds
@@ -469,7 +469,6 @@ def test_golden_section_and_cross_relmse():
 def test_ladders_are_bit_reproducible(tmp_path):
     """The same seeds give the same rung images and relMSEs, run after run."""
     from mi_local.experiments import lambert_vs_diffuse
-    from mi_local.study import plan
     from mi_local.study.runner import Runner
     from mi_local.study.spec import BUDGETS
 
@@ -479,7 +478,7 @@ def test_ladders_are_bit_reproducible(tmp_path):
     for _ in range(2):
         cache = RenderCache(tmp_path, enabled=False)
         runner = Runner(BUDGETS["tiny"], cache, progress=False)
-        section = runner.run(plan.make(exp, BUDGETS["tiny"], cache)).section
+        section = runner.run(runner.plan(exp)).section
         pair = section["groups"][0]["pairs"][0]["convergence"]
         runs.append((pair["relmse_own"], pair["relmse_own_se"], pair["relmse_ref"]))
     assert runs[0] == runs[1]

@@ -553,7 +553,6 @@ def test_the_pass_is_reported_in_render_metadata_and_results(tmp_path):
     experiment's section (``lighting_pass_seconds``), for flat and Gouraud setups only."""
     from mi_local import io
     from mi_local.cli import main
-    from mi_local.study import plan
     from mi_local.study.cache import RenderCache
     from mi_local.study.runner import Runner
     from mi_local.study.spec import BUDGETS, Experiment, Group, Pair, Setup
@@ -567,7 +566,7 @@ def test_the_pass_is_reported_in_render_metadata_and_results(tmp_path):
         "flat", Setup("flat", scene="shading_lowpoly.xml", defines={"shading": "flat"}), ref)])])
     cache = RenderCache(tmp_path, enabled=False)
     runner = Runner(BUDGETS["tiny"], cache, progress=False)
-    section = runner.run(plan.make(exp, BUDGETS["tiny"], cache)).section
+    section = runner.run(runner.plan(exp)).section
     assert set(section["lighting_pass_seconds"]) == {"flat"}
 
 

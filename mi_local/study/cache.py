@@ -106,12 +106,17 @@ class RenderCache:
         if key not in self._memo:
             hit = self.load(key)
             if hit is None:
-                image, meta = compute()
-                image = np.ascontiguousarray(image, dtype=np.float32)
-                meta = json.loads(json.dumps(meta, default=_plain))  # as a later run reads it
+                image, meta = as_stored(*compute())
                 self.store(key, image, meta)
             else:
                 image, meta = hit[0], {k: v for k, v in hit[1].items()
                                        if k not in ("key", "sha256")}
             self._memo[key] = image, meta
         return self._memo[key]
+
+
+def as_stored(image: np.ndarray, meta: dict) -> tuple[np.ndarray, dict]:
+    """(image, meta) as a later run loads them from the cache: a contiguous float32
+    array, and the meta through JSON (tuples become lists, numpy numbers Python ones)."""
+    return (np.ascontiguousarray(image, dtype=np.float32),
+            json.loads(json.dumps(meta, default=_plain)))

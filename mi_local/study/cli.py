@@ -12,12 +12,12 @@ description unless the spec gives one. ``python experiments/NAME.py
 [options]`` runs one experiment through :func:`experiment_main` with the same
 options and the same error handling as ``mi-local``.
 
-Per experiment: :class:`~mi_local.study.runner.Runner` renders and measures and
-:mod:`~mi_local.study.figures` draws; then :mod:`~mi_local.study.report` writes
-``results.json`` and the page.
-With ``--workers`` or ``--scheduler`` the renders run on a Dask cluster
-(:mod:`~mi_local.study.distributed`); without them, in this process, and Dask is
-not imported.
+:class:`~mi_local.study.runner.Runner` plans every experiment first, then per
+experiment executes and reduces it, and :mod:`~mi_local.study.figures` draws; then
+:mod:`~mi_local.study.report` writes ``results.json`` and the page.
+With ``--workers`` or ``--scheduler`` the units run on a Dask cluster
+(:class:`~mi_local.study.distributed.DaskExecutor`); without them, in this process,
+and Dask is not imported.
 """
 
 from __future__ import annotations
@@ -179,7 +179,7 @@ def run(modules: list[ModuleType], args) -> int:
     import drjit as dr
 
     import mi_local
-    from mi_local.study import figures, plan, report
+    from mi_local.study import figures, report
     from mi_local.study.cache import RenderCache
     from mi_local.study.runner import Runner
     from mi_local.study.spec import BUDGETS
@@ -193,31 +193,31 @@ def run(modules: list[ModuleType], args) -> int:
     out = Path(args.out)
     cache = RenderCache(args.cache, enabled=not args.no_cache)
     connection = None
+    executor = None
     if args.workers or args.scheduler:  # only then is Dask imported
+        from functools import partial
+
         from mi_local.study import distributed
 
         connection = distributed.connect(args.workers, args.threads_per_worker, args.scheduler)
-        runner = distributed.ClusterRunner(budget, cache, connection.client,
-                                           progress=not args.quiet)
-    else:
-        runner = Runner(budget, cache, progress=not args.quiet)
+        executor = partial(distributed.DaskExecutor, client=connection.client)
+    runner = Runner(budget, cache, progress=not args.quiet, executor=executor)
     say = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
-    plans = [plan.make(declare(m, budget), budget, cache) for m in modules]  # resolved once
-    jobs = [j for p in plans for j in p.jobs]
-    est = runner.estimate_seconds(jobs)
-    say(f"mi-local report ({budget.name}): {len(plans)} experiment(s), {est['renders']} renders, "
-        f"{est['todo']} not in the cache {cache.root}; estimated render time "
-        f"{_fmt(est['seconds'])} (+ metrics and figures)")
-    if connection is not None:
-        say(f"cluster: {len(connection.info()['workers'])} worker(s) at "
-            f"{connection.client.scheduler.address}")
-    runner.start_bar(sum(p.steps for p in plans))
-    # on a terminal the bar; elsewhere (a CI log) one line per experiment
-    lines = runner.bar is None or runner.bar.disable
     sections = []
     try:
+        plans = runner.plans([declare(m, budget) for m in modules])  # resolved once
+        jobs = [j for p in plans for j in p.jobs]
+        est = runner.estimate_seconds(jobs)
+        say(f"mi-local report ({budget.name}): {len(plans)} experiment(s), {est['renders']} "
+            f"renders, {est['todo']} not in the cache {cache.root}; estimated render time "
+            f"{_fmt(est['seconds'])} (+ metrics and figures)")
         if connection is not None:
-            runner.submit(jobs, [u for p in plans for u in p.units])
+            say(f"cluster: {len(connection.info()['workers'])} worker(s) at "
+                f"{connection.client.scheduler.address}")
+        runner.start_bar(sum(p.steps for p in plans))
+        # on a terminal the bar; elsewhere (a CI log) one line per experiment
+        lines = runner.progress.lines
+        runner.submit(plans)
         for k, exp in enumerate(plans, 1):
             t_exp = time.perf_counter()
             section = {**figures.draw(runner.run(exp), out, args.figure_format),
@@ -229,6 +229,7 @@ def run(modules: list[ModuleType], args) -> int:
                     f"{_fmt(section['wall_seconds'])} ({_fmt(time.perf_counter() - t0)} so far)")
     finally:
         runner.close_bar()
+        runner.close()
         cluster_info = connection.summary() if connection is not None else None
         if connection is not None:
             connection.close()

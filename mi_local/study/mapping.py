@@ -9,8 +9,9 @@ the products (e1 - r1)(e2 - r2) of the empirical converged halves e1, e2 and
 two independent physical renders r1, r2 at that alpha. Every mapping meets the
 same e1, e2, so the differences between mappings are paired.
 
-Plain computation: the runner passes a function that renders the physical side
-at an alpha (:meth:`mi_local.study.runner.Runner.three_mappings`).
+Plain computation: the executor's fit unit passes a function that renders the
+physical side at an alpha (:func:`mi_local.study.execute.fit_unit`). The BRDF-space
+fit is a unit as well (:func:`fit_unit`), which the executor runs before planning.
 """
 
 from __future__ import annotations
@@ -23,8 +24,9 @@ from dataclasses import replace
 import numpy as np
 
 from mi_local.study import brdf, convergence, scenes
-from mi_local.study.cache import RenderCache, make_key
-from mi_local.study.spec import Budget, Experiment, FittedAlpha, Setup
+from mi_local.study.cache import make_key
+from mi_local.study.plan import Unit
+from mi_local.study.spec import Budget, Experiment, FittedAlpha, MappingFit, Setup
 from mi_local.versions import versions
 
 IMAGE_DIRECTION_SAMPLES = 16  # emitter samples per pixel of the image-weighted fit
@@ -90,13 +92,18 @@ def image_setup(exp: Experiment) -> Setup | None:
     return None
 
 
-def fit(exp: Experiment, budget: Budget, cache: RenderCache, variant: str) -> dict:
-    """The experiment's exponent -> alpha fits, cached: the grid fit of
+def fit_unit(exp: Experiment, budget: Budget, variant: str):
+    """The experiment's exponent -> alpha fits as an executor unit
+    (:class:`mi_local.study.plan.Unit`, kind ``mapping``; None where the experiment
+    fits none), keyed by what determines them: the grid fit of
     :func:`mi_local.study.brdf.fit_mapping` over the declared exponents and every
     exponent a pair asks for, and (``image_weighted``) the fit over the direction
     pairs the experiment's own image sees (:func:`mi_local.study.brdf.image_directions`
-    of the first mapped pair's physical scene) as ``image_weighted``."""
+    of the first mapped pair's physical scene). Its one output's meta is
+    ``{"mapping": ...}``."""
     spec = exp.mapping
+    if spec is None:
+        return None
     ps = sorted({float(p) for p in spec.ps} | {
         float(v.p) for g in exp.groups for pair in g.pairs
         for s in (pair.empirical, pair.reference) for v in s.params.values()
@@ -110,22 +117,26 @@ def fit(exp: Experiment, budget: Budget, cache: RenderCache, variant: str) -> di
     if setup is not None:
         fields["image"] = [scenes.structure(setup, budget.res), IMAGE_DIRECTION_SAMPLES]
     key = make_key(fields)
-    hit = cache.load(key)
-    if hit is not None:
-        return hit[1]["mapping"]
+    return Unit("mapping", (key,), run_fit, (key, spec, tuple(ps), setup), experiment=exp.name,
+                label="exponent -> alpha fit")
+
+
+def run_fit(renderer, inputs, key: str, spec: MappingFit, ps: tuple[float, ...],
+            setup: Setup | None) -> dict:
+    """The unit of :func:`fit_unit` (on the executor's renderer, for its budget)."""
+    budget = renderer.budget
     t0 = time.perf_counter()
-    mapping = brdf.fit_mapping(spec.models, spec.distributions, ps, budget.fit_grid,
+    mapping = brdf.fit_mapping(spec.models, spec.distributions, list(ps), budget.fit_grid,
                                budget.fit_alphas, int_ior=spec.int_ior)
     if setup is not None:
         scene = scenes.load_setup(setup, budget.res)
         wi, wo, w = brdf.image_directions(scene, IMAGE_DIRECTION_SAMPLES)
         del scene
         mapping["image_weighted"] = {
-            **brdf.fit_weighted(spec.models, spec.distributions, ps, wi, wo, w,
+            **brdf.fit_weighted(spec.models, spec.distributions, list(ps), wi, wo, w,
                                 budget.fit_alphas),
             "scene": setup.label, "samples_per_pixel": IMAGE_DIRECTION_SAMPLES,
             "theta_i_deg": quartiles(np.degrees(np.arccos(wi[:, 2]))),
             "theta_o_deg": quartiles(np.degrees(np.arccos(wo[:, 2])))}
     mapping["seconds"] = time.perf_counter() - t0
-    # stored, and given back as a later run reads it (the same numbers, cached or not)
-    return cache.once(key, lambda: (np.zeros(1, np.float32), {"mapping": mapping}))[1]["mapping"]
+    return {key: (np.zeros(1, np.float32), {"mapping": mapping})}

@@ -1,9 +1,9 @@
 """The plan: an experiment resolved once into what to render, immutable.
 
-:func:`make` takes a declared :class:`~mi_local.study.spec.Experiment` and a budget
-and returns an :class:`ExperimentPlan` (frozen dataclasses): the exponent -> alpha
-mapping fitted where the experiment asks for one (:func:`mi_local.study.mapping.fit`,
-cached), numbers in place of every :class:`~mi_local.study.spec.FittedAlpha` (each
+:func:`make` takes a declared :class:`~mi_local.study.spec.Experiment`, a budget and
+its exponent -> alpha mapping where it fits one (:func:`mi_local.study.mapping.fit_unit`,
+run by the executor first) and returns an :class:`ExperimentPlan` (frozen
+dataclasses): numbers in place of every :class:`~mi_local.study.spec.FittedAlpha` (each
 pair keeps which of its reference's parameters was fitted: :class:`Fitted`), each
 group's sweep axis (:class:`Sweep`), each setup's render keys and where its
 parameters go in the scene (:func:`traverse_keys`), and the render jobs:
@@ -31,8 +31,7 @@ from dataclasses import dataclass, replace
 
 from mi_local.render import pass_seed
 from mi_local.study import brdf, scenes
-from mi_local.study import mapping as mapping_mod
-from mi_local.study.cache import RenderCache, make_key
+from mi_local.study.cache import make_key
 from mi_local.study.spec import Budget, Experiment, FittedAlpha, Group, Pair, Setup
 from mi_local.versions import versions
 
@@ -108,6 +107,22 @@ class Job:
     targets: tuple[str, ...] = ()
     batch: int = -1
     traverse: tuple[tuple[str, str], ...] = ()
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One piece of work: ``fn(renderer, inputs, *args) -> outputs`` (``inputs``: the
+    outputs of other units named in ``inputs``, by key). ``steps`` is its share of the
+    progress bar; ``jobs`` the render jobs it does (for the bar's text)."""
+
+    kind: str
+    outputs: tuple[str, ...]
+    fn: Callable[..., dict]
+    args: tuple = ()
+    inputs: tuple[str, ...] = ()
+    experiment: str = ""
+    label: str = ""
+    steps: int = 0
 
 
 @dataclass(frozen=True)
@@ -204,9 +219,12 @@ def _fitted(pair: Pair) -> Fitted | None:
     return found[-1] if found else None
 
 
-def make(exp: Experiment, budget: Budget, cache: RenderCache) -> ExperimentPlan:
-    """Resolve and plan ``exp`` at ``budget`` (the mapping fit goes through ``cache``)."""
-    mapping = mapping_mod.fit(exp, budget, cache, variant()) if exp.mapping else None
+def make(exp: Experiment, budget: Budget, mapping: Mapping | None = None) -> ExperimentPlan:
+    """Resolve and plan ``exp`` at ``budget``; ``mapping``: its exponent -> alpha fit
+    (the output of :func:`mi_local.study.mapping.fit_unit`), where it declares one."""
+    if exp.mapping is not None and mapping is None:
+        raise ValueError(f"{exp.name}: its MappingFit must be fitted before planning "
+                         "(mi_local.study.mapping.fit_unit)")
     b = budget
     resolved = [[(pair, replace(pair, empirical=_with_numbers(pair.empirical, mapping),
                                 reference=_with_numbers(pair.reference, mapping)))

@@ -1,0 +1,446 @@
+"""Execute: every piece of a study's work as a :class:`Unit`, run by one executor.
+
+A unit is a module-level function with picklable arguments that writes named
+outputs (cache keys -> (float32 array, JSON-able meta)) and may read other units'
+outputs. The study has five kinds, all built here from an
+:class:`~mi_local.study.plan.ExperimentPlan` (:func:`units`) or by
+:func:`mi_local.study.mapping.fit_unit`:
+
+* ``mapping``: the exponent -> alpha fit in BRDF space (before planning: a
+  :class:`~mi_local.study.spec.FittedAlpha` needs its numbers);
+* ``table``: a table's render unit (:attr:`mi_local.study.spec.Table.renders`: the
+  gradient fits, the prism, the stability rows);
+* ``converged``: one converged half of a setup (a plan's converged
+  :class:`~mi_local.study.plan.Job`);
+* ``ladder``: a pair's two timed ladders at one seed index, rendered A B A B ...
+  (reads the converged halves its rungs are measured against);
+* ``fit``: a mapped pair's roughness mappings compared in image space
+  (:func:`mi_local.study.mapping.compare`; reads both sides' converged halves).
+
+:class:`Executor` runs them in this process, each when its outputs are first asked
+for (:meth:`Executor.result`): from the cache (:class:`~mi_local.study.cache.RenderCache`)
+where it has them, else by running the unit and storing every output at once, so
+an interrupted run resumes where it stopped. The Dask executor
+(:class:`mi_local.study.distributed.DaskExecutor`) has the same interface and sends
+the units to workers as soon as they are submitted. Both run a unit through a
+:class:`Renderer`, the one place where scenes are loaded, compiled (the compile
+time kept apart), changed in place through ``mi.traverse`` + ``update()`` and
+rendered, timed through :func:`mi_local.render.timed`.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections import Counter, OrderedDict
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from mi_local import metrics
+from mi_local.render import render, render_once, timed_pass, warm_up
+from mi_local.study import brdf, convergence, scenes
+from mi_local.study import mapping as mapping_mod
+from mi_local.study.cache import RenderCache, as_stored, make_key
+from mi_local.study.plan import (
+    CONVERGED_SEED,
+    ExperimentPlan,
+    Job,
+    PairPlan,
+    Unit,
+    converged_keys,
+    ladder_seed,
+    render_key,
+    traverse_keys,
+    unit_key,
+)
+from mi_local.study.spec import Budget
+
+SCENES_KEPT = 12  # loaded scenes kept at once (least recently used go first)
+WARM_SEED = 12345
+FIT_SEEDS = (777, 778)  # the image-space search's two renders (common random numbers)
+BIAS_SEEDS = (779, 780)  # the mappings' measured renders (apart from the search's)
+IMAGE_FIT_ITERS = 6
+#: the order in which units are sent: the longest first (tables), then what others wait on
+KINDS = ("mapping", "table", "converged", "ladder", "fit")
+
+Outputs = dict[str, tuple[np.ndarray, dict]]
+
+
+class Progress:
+    """The progress bar, on a terminal only: elsewhere (a CI log) its carriage returns
+    would pile up on one line; the CLI prints a line per experiment there."""
+
+    def __init__(self, show: bool = True):
+        self.show = show
+        self.bar = None
+
+    def start(self, total: int) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, unit="step", dynamic_ncols=True, smoothing=0.05,
+                        disable=not (self.show and sys.stderr.isatty()))
+
+    @property
+    def lines(self) -> bool:
+        """True where there is no bar to show (print a line per experiment instead)."""
+        return self.bar is None or self.bar.disable
+
+    def say(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.set_description_str(text[:60], refresh=True)
+
+    def tick(self, steps: int = 1, text: str | None = None) -> None:
+        if text:
+            self.say(text)
+        if self.bar is not None and steps:
+            self.bar.update(steps)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+# ------------------------------------------------------------ rendering
+
+
+class Renderer:
+    """Loads, compiles, changes in place and renders a budget's scenes; in this process
+    or on a worker. Holds one experiment's scenes at a time: scenes of several
+    experiments alive at once broke a whitted render ("jit_var_gather_packet():
+    attempted to gather from an empty array", seen in shading_modes after
+    ambient_vs_global's scenes)."""
+
+    def __init__(self, budget: Budget, say: Callable[[str], None] | None = None):
+        self.budget = budget
+        self.say = say or (lambda text: None)
+        self._scenes: OrderedDict[str, object] = OrderedDict()  # structure key -> scene
+        self._current: dict[str, dict] = {}  # structure key -> params last applied
+        self._experiment: str | None = None
+        #: structure key -> (compile seconds, whitted's lighting pass seconds, setup label),
+        #: as measured here and not yet taken by :meth:`take_compiles`
+        self._compiles: dict[str, tuple[float, float | None, str]] = {}
+
+    def enter(self, experiment: str) -> None:
+        """Work for ``experiment`` next: drop another experiment's scenes."""
+        if experiment != self._experiment:
+            self.drop_scenes()
+            self._experiment = experiment
+
+    def drop_scenes(self) -> None:
+        self._scenes.clear()
+        self._current.clear()
+        self._experiment = None
+
+    def take_compiles(self) -> dict[str, tuple[float, float | None, str]]:
+        out, self._compiles = self._compiles, {}
+        return out
+
+    def scene(self, job: Job):
+        scene = self._scenes.get(job.structure_key)
+        if scene is not None:
+            self._scenes.move_to_end(job.structure_key)
+            return scene
+        while len(self._scenes) >= SCENES_KEPT:  # bounded memory
+            gone, _ = self._scenes.popitem(last=False)
+            self._current.pop(gone, None)
+        self.say(f"{job.experiment}: loading {job.setup.label}")
+        scene = scenes.load_setup(job.setup, self.budget.res)
+        self._scenes[job.structure_key] = scene
+        self._current[job.structure_key] = {}
+        self.apply(job, scene)
+        seconds = warm_up(scene, seed=WARM_SEED)  # trace and compile before a timed render
+        # whitted's per-vertex lighting pass (inside every render), reported apart as well
+        lighting = getattr(scene.integrator(), "vertex_pass_seconds", None) or None
+        self._compiles[job.structure_key] = (seconds, lighting, job.setup.label)
+        return scene
+
+    def apply(self, job: Job, scene) -> bool:
+        """Set the setup's parameters in place; only what changed, then one update().
+        True when something changed."""
+        import mitsuba as mi
+
+        current = self._current.setdefault(job.structure_key, {})
+        wanted = dict(job.setup.params)
+        if wanted == current:
+            return False
+        params = mi.traverse(scene)
+        keys = dict(job.traverse)
+        for name, value in wanted.items():
+            if current.get(name) != value:
+                params[scenes.param_key(params, keys[name], job.setup.label)] = value
+        params.update()
+        self._current[job.structure_key] = wanted
+        return True
+
+    def ready(self, job: Job):
+        """The job's scene, loaded, compiled and with the job's parameters."""
+        scene = self.scene(job)
+        self.apply(job, scene)
+        return scene
+
+
+def _date() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%S")
+
+
+def converged_unit(r: Renderer, inputs: Mapping, job: Job) -> Outputs:
+    """A converged half: one render at ``job.spp``, in bounded passes."""
+    scene = r.ready(job)
+    r.say(f"{job.experiment}: {job.setup.label} @ {job.spp} spp")
+    max_pass = max(1, (1 << 22) // (r.budget.res**2))  # bounded wavefront memory
+    result = render(scene, job.spp, job.seed, max_pass_spp=max_pass)
+    return {job.key: (result.image, {
+        "seconds": result.seconds, "spp": job.spp, "seed": job.seed, "setup": job.setup.label,
+        "params": dict(job.setup.params), "role": job.role, "date": _date()})}
+
+
+def mean_image(h1: np.ndarray, h2: np.ndarray) -> np.ndarray:
+    """A converged image: the mean of its two halves."""
+    return (0.5 * (h1.astype(np.float64) + h2)).astype(np.float32)
+
+
+def ladder_unit(r: Renderer, inputs: Mapping, jobs: Sequence[Job],
+                halves: Mapping[str, tuple[str, str]]) -> Outputs:
+    """One batch of timed ladders (a pair's two sides at one seed index), rendered pass
+    by pass in turn, B first for odd seeds; every pass repeated until its timing covers
+    ``min_timing``. ``halves``: each target converged key -> its two halves' keys (in
+    ``inputs``). Seed index 0 keeps its rung images (for the equal-time images); the
+    others keep only their numbers."""
+    converged = {t: mean_image(inputs[a][0], inputs[b][0]) for t, (a, b) in halves.items()}
+    todo = list(jobs)
+    if todo[0].seed % 2:
+        todo.reverse()  # B A for odd seeds: neither side always goes first
+    b = r.budget
+    for job in todo:  # an untimed warm-up pass; a later seed's only where the
+        # parameters changed (else the last seed's passes left the kernel warm)
+        scene = r.scene(job)
+        if r.apply(job, scene) or job.seed == 0:
+            render_once(scene, 1, WARM_SEED)
+    states = [{"acc": None, "done": 0, "t": 0.0, "rungs": [], "times": [], "pass": [],
+               "repeats": [], "timed": []} for _ in todo]
+    for i, spp in enumerate(b.passes()):
+        for job, st in zip(todo, states, strict=True):
+            r.say(f"{job.experiment}: {job.setup.label} ladder {job.seed}, "
+                  f"{st['done'] + spp} spp")
+            scene = r.ready(job)
+            img, secs, reps, timed = timed_pass(scene, spp, ladder_seed(job.seed, i),
+                                                b.min_timing)
+            part = img.astype(np.float64) * spp
+            st["acc"] = part if st["acc"] is None else st["acc"] + part
+            st["done"] += spp
+            st["t"] += secs
+            st["rungs"].append((st["acc"] / st["done"]).astype(np.float32))
+            st["times"].append(st["t"])
+            st["pass"].append(secs)
+            st["repeats"].append(reps)
+            st["timed"].append(timed)
+    out: Outputs = {}
+    for job, st in zip(todo, states, strict=True):
+        relmse = {t: [metrics.relmse(x, converged[t]) for x in st["rungs"]]
+                  for t in job.targets}
+        image = np.stack(st["rungs"]) if job.seed == 0 else np.zeros(1, np.float32)
+        out[job.key] = image, {
+            "times": st["times"], "pass_seconds": st["pass"], "repeats": st["repeats"],
+            "timed_seconds": st["timed"], "relmse": relmse, "spp": b.ladder(),
+            "passes": b.passes(), "ladder": job.seed, "setup": job.setup.label,
+            "params": dict(job.setup.params), "role": job.role, "min_timing": b.min_timing,
+            "date": _date()}
+    return out
+
+
+def fit_unit(r: Renderer, inputs: Mapping, key: str, job: Job, pp: PairPlan,
+             alphas: Mapping[str, float]) -> Outputs:
+    """A mapped pair's roughness mappings compared in image space
+    (:func:`mi_local.study.mapping.compare`): the model's own Walter mapping, the
+    BRDF-space grid fit (the pair's own alpha: its bias is the pair's ``bias_sq``),
+    the image-weighted BRDF fit where the experiment has one, and the image-space fit,
+    each with its squared bias relative to the pair's physical converged image.
+    ``job`` renders the reference's scene; ``inputs`` hold both sides' halves."""
+    b = r.budget
+    name, fitted = pp.fitted.parameter, pp.fitted.alpha
+    fit_spp, bias_spp = fit_spps(b)
+    e1, e2 = (inputs[k][0] for k in pp.empirical.halves)
+    r1, r2 = (inputs[k][0] for k in pp.reference.halves)
+    weight = mean_image(r1, r2)
+    r.say(f"{job.experiment}: image-space fit {pp.pair.name}")
+
+    def terms_at(alpha: float, spp: int, search: bool) -> np.ndarray:
+        j = replace(job, setup=replace(job.setup, params={**job.setup.params, name: alpha}))
+        scene = r.ready(j)
+        s1, s2 = FIT_SEEDS if search else BIAS_SEEDS
+        return convergence.bias_terms(e1, render_once(scene, spp, s1), e2,
+                                      render_once(scene, spp, s2), weight)
+
+    own = convergence.bias_terms(e1, r1, e2, r2, weight)
+    out = {"parameter": name, "model": fitted.model, "distribution": fitted.distribution,
+           "p": fitted.p, **mapping_mod.compare(dict(alphas), terms_at, own, fit_spp,
+                                                bias_spp, IMAGE_FIT_ITERS)}
+    return {key: (np.zeros(1, np.float32), {"mapping": out})}
+
+
+def table_unit(r: Renderer, inputs: Mapping, key: str, renders: Callable) -> Outputs:
+    """A table's render unit, ``renders(budget)``; the renderer drops the scenes it holds
+    first (a table loads its own)."""
+    r.drop_scenes()
+    r.say(f"rendering {renders.__qualname__}")
+    return {key: renders(r.budget)}
+
+
+def fit_spps(budget: Budget) -> tuple[int, int]:
+    """(the image-space search's spp, the mappings' measured spp)."""
+    return max(2, budget.ladder_max // 32), max(8, budget.ladder_max // 8)
+
+
+def units(plan: ExperimentPlan) -> list[Unit]:
+    """Every unit of ``plan`` after its mapping fit, in the order they are run
+    in-process: converged halves, ladder batches, image-space fits, tables."""
+    b, name = plan.budget, plan.name
+    out = [Unit("converged", (j.key,), converged_unit, (j,), experiment=name,
+                label=j.setup.label, steps=1) for j in plan.jobs if j.role == "converged"]
+    halves = {k[0]: k for k in (converged_keys(j.setup, b) for j in plan.jobs
+                                if j.role == "converged")}
+    batches: dict[int, list[Job]] = {}
+    for j in plan.jobs:
+        if j.role == "ladder":
+            batches.setdefault(j.batch, []).append(j)
+    for todo in batches.values():
+        need = {t: halves[t] for t in sorted({t for j in todo for t in j.targets})}
+        out.append(Unit("ladder", tuple(j.key for j in todo), ladder_unit, (tuple(todo), need),
+                        tuple(k for pair in need.values() for k in pair), name,
+                        f"{todo[0].setup.label} ladders {todo[0].seed}", len(todo)))
+    for group in plan.groups:
+        for pp in group.pairs:
+            if pp.fitted is not None:
+                out.append(_fit(plan, pp))
+    out += [Unit("table", (unit_key(fn, b),), table_unit, (unit_key(fn, b), fn),
+                 experiment=name, label=fn.__qualname__) for fn in plan.units]
+    return out
+
+
+def _fit(plan: ExperimentPlan, pp: PairPlan) -> Unit:
+    """The image-space fit of a mapped pair, keyed by what determines it."""
+    b, mapping = plan.budget, dict(plan.mapping or {})
+    pair, name, fitted = pp.pair, pp.fitted.parameter, pp.fitted.alpha
+    conv, skey = render_key(pair.reference, b, b.half_spp(), CONVERGED_SEED)
+    alphas = {"walter": float(brdf.walter_alpha(fitted.model, fitted.p, mapping.get("eta"))),
+              "brdf_fit": float(pair.reference.params[name])}
+    if "image_weighted" in mapping:
+        alphas["brdf_image"] = brdf.mapping_alpha(
+            {"p": mapping["p"], "fits": mapping["image_weighted"]["fits"]}, fitted.model,
+            fitted.distribution, fitted.p)
+    key = make_key({"mappings": 5, "reference": conv, "parameter": name,
+                    "empirical": pp.empirical.converged, "spp": list(fit_spps(b)),
+                    "iters": IMAGE_FIT_ITERS, "alphas": alphas})
+    job = Job(conv, pair.reference, skey, 0, 0, "fit", plan.name,
+              traverse=traverse_keys(pair.reference))
+    return Unit("fit", (key,), fit_unit, (key, job, pp, alphas),
+                (*pp.empirical.halves, *pp.reference.halves), plan.name,
+                f"image-space fit {pair.name}")
+
+
+# ------------------------------------------------------------ the executor
+
+
+class Executor:
+    """Runs units in this process, each when its outputs are first asked for.
+
+    :meth:`submit` announces the units a run will ask for (the Dask executor sends them
+    then); :meth:`result` gives a unit's outputs, from what this run already holds, the
+    cache, or by running it; :meth:`release` drops what no later experiment needs."""
+
+    #: whether outputs carry the host and worker that made them (a cluster's do)
+    records_where = False
+
+    def __init__(self, budget: Budget, cache: RenderCache, progress: Progress | None = None):
+        self.budget = budget
+        self.cache = cache
+        self.progress = progress or Progress(False)
+        self.renderer = Renderer(budget, self.progress.say)
+        self.rendered = 0  # outputs made by this run (not cache hits)
+        self._held: Outputs = {}  # outputs this run has and a later unit may read
+        self._uses: Counter[str] = Counter()  # key -> units still to ask for it
+        #: structure key -> (compile seconds, lighting pass seconds) measured in this run
+        self.compiles: dict[str, tuple[float, float | None]] = {}
+
+    def submit(self, todo: Iterable[Unit]) -> None:
+        for unit in todo:
+            for key in unit.outputs:
+                self._uses[key] += 1
+
+    def result(self, unit: Unit) -> Outputs:
+        got = self._known(unit)
+        if got is not None:
+            self.progress.tick(unit.steps, f"{unit.experiment}: {unit.label} (cached)")
+            return got
+        inputs = {k: self._input(k) for k in unit.inputs}
+        self.renderer.enter(unit.experiment)
+        made = unit.fn(self.renderer, inputs, *unit.args)
+        self.note_compiles(self.renderer.take_compiles())
+        return self.finish(unit, made)
+
+    def _known(self, unit: Unit) -> Outputs | None:
+        """The unit's outputs where this run holds them or the cache has them all."""
+        if all(k in self._held for k in unit.outputs):
+            return {k: self._held[k] for k in unit.outputs}
+        hits = {}
+        for key in unit.outputs:
+            hit = self.cache.load(key)
+            if hit is None:
+                return None
+            hits[key] = hit
+        self._held.update(hits)
+        return hits
+
+    def _input(self, key: str) -> tuple[np.ndarray, dict]:
+        got = self._held.get(key) or self.cache.load(key)
+        if got is None:
+            raise RuntimeError(f"a unit needs {key}, which no earlier unit of this run made "
+                               "and the cache lacks")
+        return got
+
+    def finish(self, unit: Unit, made: Outputs) -> Outputs:
+        """Store a unit's new outputs (each once, atomically) and keep them for this run;
+        what comes back is what a later run loads from the cache."""
+        out = {}
+        for key in unit.outputs:
+            image, meta = as_stored(*made[key])
+            self.cache.store(key, image, meta)
+            out[key] = self._held[key] = image, meta
+            self.rendered += unit.steps > 0
+        self.progress.tick(unit.steps)
+        return out
+
+    def note_compiles(self, measured: Mapping[str, tuple[float, float | None, str]]) -> None:
+        """Keep the first compile time of each structure in this run; the cache keeps
+        the first ever measured (a rerun that renders nothing still reports one)."""
+        for skey, (seconds, lighting, label) in measured.items():
+            self.compiles.setdefault(skey, (seconds, lighting))
+            key = make_key({"compile": skey})
+            if not self.cache.contains(key):
+                self.cache.store(key, np.zeros(1, np.float32), {
+                    "compile_seconds": seconds, "lighting_pass_seconds": lighting,
+                    "setup": label})
+
+    def compile_time(self, skey: str, lighting: bool = False) -> float | None:
+        """The structure's compile seconds (or its lighting pass's: ``lighting``)."""
+        if skey in self.compiles:
+            return self.compiles[skey][1 if lighting else 0]
+        hit = self.cache.load(make_key({"compile": skey}))
+        return hit[1].get("lighting_pass_seconds" if lighting else "compile_seconds") if hit else None
+
+    def release(self, keys: Iterable[str]) -> None:
+        """An experiment is done with ``keys``: drop those no later unit asks for."""
+        for key in keys:
+            self._uses[key] -= 1
+            if self._uses[key] <= 0:
+                self._held.pop(key, None)
+
+    def end_experiment(self) -> None:
+        """In this process, an experiment's scenes go once its renders are done."""
+        self.renderer.drop_scenes()
+
+    def close(self) -> None:
+        self.renderer.drop_scenes()

@@ -1,0 +1,132 @@
+"""Reduce: a plan's rendered outputs into an experiment's numbers and the arrays to draw.
+
+Plain computation, no rendering: metrics (:mod:`mi_local.metrics`), convergence and
+the squared bias (:mod:`mi_local.study.convergence`) per pair, the image-space fits'
+numbers as the executor made them, and the section of results.json that
+:mod:`mi_local.study.figures` draws from (it adds the files' paths to a copy).
+
+Both sides of a pair use the same seeds, so models that compute the same thing the
+same way (``lambert`` and ``diffuse``) give identical pixels, and a run with the same
+seeds gives the same pixels bit for bit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mi_local import metrics
+from mi_local.study import convergence
+from mi_local.study.plan import GroupPlan, PairPlan
+from mi_local.study.spec import Budget, Experiment
+
+
+@dataclass
+class Measured:
+    """One experiment, measured: ``section`` is plain JSON-able data (what results.json
+    holds); ``converged`` (group name -> (empirical, reference) image per pair) and
+    ``slices`` (BRDF-plots name -> panels of in-plane curves) are what figures draw."""
+
+    experiment: Experiment
+    budget: Budget
+    section: dict
+    converged: dict[str, list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
+    #: group name -> (empirical, reference) image per pair at equal render time
+    equal_time: dict[str, list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
+    slices: dict[str, list[dict]] = field(default_factory=dict)
+    #: table name -> {caption: linear sRGB image} (a :class:`Table` may return images)
+    table_images: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+
+
+def converged(halves: tuple[str, str], images: Mapping
+              ) -> tuple[np.ndarray, dict, tuple[np.ndarray, np.ndarray]]:
+    """(the converged image = the mean of its halves, meta, (half 1, half 2))."""
+    (h1, m1), (h2, m2) = (images[k] for k in halves)
+    mean = (0.5 * (h1.astype(np.float64) + h2)).astype(np.float32)
+    return mean, {**m1, "seconds": m1["seconds"] + m2["seconds"],
+                  "spp": m1["spp"] + m2["spp"]}, (h1, h2)
+
+
+def group(plan: GroupPlan, budget: Budget, images: Mapping, fits: Mapping[str, dict],
+          timed_by: bool = False, tick=lambda text: None
+          ) -> tuple[dict, list[tuple[np.ndarray, np.ndarray]], list[tuple]]:
+    """A group's section, its pairs' converged images and their equal-time images;
+    ``fits``: a mapped pair's image-space fit numbers, by pair name."""
+    g = plan.group
+    out = {"name": g.name, "title": g.title,
+           "sweep": plan.sweep.quantity if plan.sweep else None,
+           "overlay": g.overlay, "note": g.note, "pairs": []}
+    shown, equal_time = [], []
+    for pp in plan.pairs:
+        numbers, emp, ref, same_time = pair(budget, pp, images, unbiased=g.overlay,
+                                            timed_by=timed_by)
+        if pp.pair.name in fits:
+            numbers["mapping"] = fits[pp.pair.name]
+        out["pairs"].append(numbers)
+        shown.append((emp, ref))
+        equal_time.append(same_time)
+        tick(pp.pair.name)
+    return out, shown, equal_time
+
+
+def pair(budget: Budget, pp: PairPlan, images: Mapping, unbiased: bool = False,
+         timed_by: bool = False) -> tuple[dict, np.ndarray, np.ndarray, tuple]:
+    """A pair's numbers (bias, its squared bias without the images' noise, metrics,
+    convergence, speed, the equal-time images' numbers), its converged images and its
+    equal-time images. ``unbiased``: the group overlays strategies for one quantity;
+    ``timed_by``: record the host and worker that timed each seed's ladders."""
+    b, pair = budget, pp.pair
+    ekey, rkey = pp.empirical.converged, pp.reference.converged
+    emp, emp_meta, (e1, e2) = converged(pp.empirical.halves, images)
+    ref, ref_meta, (r1, r2) = converged(pp.reference.halves, images)
+    # e1, r1 share a seed, e2, r2 another: independent pairs, common random numbers
+    bias_sq = convergence.bias_sq(e1, r1, e2, r2, ref)
+    la = [images[k] for k in pp.empirical.ladders]
+    lb = [images[k] for k in pp.reference.ladders]
+    e_own = [m["relmse"][ekey] for _, m in la]
+    e_phys = [m["relmse"][rkey] for _, m in la]
+    e_ref = [m["relmse"][rkey] for _, m in lb]
+    numbers = metrics.compare(emp, ref)
+    bias = numbers["relmse"]
+    ladder = b.ladder()
+    # the converged images' own noise: relMSE ~ 1/spp, scaled from the last ladder step
+    noise = (np.mean([e[-1] for e in e_own]) + np.mean([e[-1] for e in e_ref])) \
+        * ladder[-1] / b.ref_spp
+    timed = [t for _, m in (*la, *lb) for t in m["timed_seconds"]]
+    timing = {"target_seconds": b.min_timing, "min_timed_seconds": min(timed),
+              "max_repeats": max(r for _, m in (*la, *lb) for r in m["repeats"]),
+              "reached": min(timed) >= b.min_timing}
+    conv = convergence.analyse(ladder, [m["times"] for _, m in la], e_own, e_phys,
+                               [m["times"] for _, m in lb], e_ref, bias,
+                               float(noise), unbiased=unbiased, timing=timing,
+                               pass_emp=[m["pass_seconds"] for _, m in la],
+                               pass_ref=[m["pass_seconds"] for _, m in lb],
+                               bias_sq=bias_sq)
+    # equal time: the reference at the middle rung, the empirical rung nearest in time
+    m = len(ladder) // 2
+    t_budget = conv["time_ref"][m]
+    j = int(np.argmin([abs(t - t_budget) for t in conv["time_emp"]]))
+    same_time = (la[0][0][j], lb[0][0][m])
+    conv["equal_time_image"] = {"time": t_budget, "ref_spp": ladder[m], "emp_spp": ladder[j],
+                                "emp_time": conv["time_emp"][j],
+                                "emp_relmse": metrics.relmse(la[0][0][j], ref),
+                                "ref_relmse": metrics.relmse(lb[0][0][m], ref)}
+    numbers = {"name": pair.name, "x": pair.x, "empirical": pair.empirical.label,
+               "reference": pair.reference.label, "params_empirical": dict(
+                   pair.empirical.params), "params_reference": dict(pair.reference.params),
+               "metrics": numbers, "convergence": conv, "bias_sq": bias_sq,
+               "speed_ratio": conv["speed_ratio"],
+               "converged_seconds": {"empirical": emp_meta["seconds"],
+                                     "reference": ref_meta["seconds"]},
+               "mean_empirical": float(np.mean(emp)), "mean_reference": float(np.mean(ref))}
+    if timed_by:
+        numbers["timed_by"] = [{"seed": k, "empirical": _where(e[1]), "reference": _where(r[1])}
+                               for k, (e, r) in enumerate(zip(la, lb, strict=True))]
+    return numbers, emp, ref, same_time
+
+
+def _where(meta: dict) -> dict:
+    """Who timed a ladder (nulls: in-process, by an earlier run without a cluster)."""
+    return {"host": meta.get("host"), "worker": meta.get("worker")}
