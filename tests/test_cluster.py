@@ -260,3 +260,48 @@ def test_a_tables_render_unit_runs_on_a_worker_and_the_client_caches_it(bare_clu
                 assert meta["bands"][key][nm][name] == pytest.approx(value, rel=1e-4, abs=1e-6)
     for key, n in mine["noise"].items():
         assert meta["noise"][key]["totals"] == pytest.approx(n["totals"], rel=1e-4)
+
+
+def test_the_fits_run_on_the_workers_and_give_the_in_process_numbers(bare_cluster, tmp_path,
+                                                                     monkeypatch):
+    """An experiment with a mapping fit (BRDF-space, image-weighted) and a mapped pair (its
+    image-space fit): on the cluster the client loads no scene and renders nothing, and
+    every untimed number equals the in-process run's."""
+    from functools import partial
+
+    from mi_local.study import distributed as dist
+    from mi_local.study import execute, scenes
+    from mi_local.study.runner import Runner
+    from mi_local.study.spec import BUDGETS, Experiment, FittedAlpha, Group, MappingFit, Pair, Setup
+
+    b = BUDGETS["tiny"]
+    pair = Pair("p=20", Setup("phong", overrides={"material": {
+        "type": "phong", "diffuse_reflectance": 0.0, "specular_reflectance": 1.0,
+        "exponent": 20.0}}), Setup("roughconductor", overrides={"material": {
+            "type": "roughconductor", "material": "none", "distribution": "beckmann",
+            "alpha": 0.1}}, params={"alpha": FittedAlpha("phong", "beckmann", 20.0)}), x=20.0)
+    exp = Experiment("fits", "fits", groups=[Group("g", "g", [pair])],
+                     mapping=MappingFit(("phong",), ("beckmann",), ps=(20.0,),
+                                        image_weighted=True))
+
+    def run(runner):
+        made = runner.plans([exp])
+        runner.submit(made)
+        return runner.run(made[0]).section
+
+    here = run(Runner(b, RenderCache(tmp_path / "here"), progress=False))
+
+    def no_rendering_here(*args, **kwargs):
+        raise AssertionError("the client loaded a scene")
+
+    monkeypatch.setattr(execute.Renderer, "scene", no_rendering_here)
+    monkeypatch.setattr(scenes, "load_setup", no_rendering_here)
+    _, client = bare_cluster
+    there = run(Runner(b, RenderCache(tmp_path / "there"), progress=False,
+                       executor=partial(dist.DaskExecutor, client=client)))
+    drop = ("seconds",)
+    assert {k: v for k, v in there["mapping"].items() if k not in drop} == {
+        k: v for k, v in here["mapping"].items() if k not in drop}
+    (p_here,), (p_there,) = here["groups"][0]["pairs"], there["groups"][0]["pairs"]
+    assert p_there["mapping"] == p_here["mapping"] and "image_fit" in p_here["mapping"]
+    assert p_there["bias_sq"] == p_here["bias_sq"] and p_there["metrics"] == p_here["metrics"]

@@ -104,7 +104,9 @@ def test_drawing_reads_the_results_and_never_writes_into_them(tmp_path):
     drawn_before = copy.deepcopy(drawn)
     again = figures.replot(drawn, tmp_path / "out")
     assert drawn == drawn_before and again == drawn
-    report.write_report(tmp_path / "out", [drawn], report.header_info("tiny"))
+    header = {**report.header_info("tiny"), "wall_seconds": 1.0, "cache": {
+        "root": "c", "hits": 0, "rendered": 1, "damaged_recomputed": 0}}
+    report.write_report(tmp_path / "out", [drawn], header)
     assert drawn == drawn_before and "answer" not in drawn
     results = json.loads((tmp_path / "out" / "results.json").read_text())
     assert results["experiments"][0]["answer"]

@@ -185,10 +185,13 @@ def test_bias_sq_in_every_pair_and_the_known_verdicts(tiny_report):
 
 
 def test_results_validate_against_the_shipped_schema(tiny_report):
+    """... and are a study.results.Results: built from the file and written back, the file."""
     import copy
     import importlib.resources
 
     import jsonschema
+
+    from mi_local.study import results as shape
 
     # read as package data, the way an installed copy is read
     schema = json.loads((importlib.resources.files("mi_local.study")
@@ -204,6 +207,11 @@ def test_results_validate_against_the_shipped_schema(tiny_report):
     del broken["experiments"][0]["groups"][0]["pairs"][0]["speed_ratio"]
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(broken, schema)
+    extra = copy.deepcopy(results)  # a key nobody declared: the shape is closed
+    extra["experiments"][0]["groups"][0]["pairs"][0]["metrics"]["psnr"] = 30.0
+    with pytest.raises(jsonschema.ValidationError, match="psnr"):
+        jsonschema.validate(extra, schema)
+    assert shape.to_json(shape.build(shape.Results, results)) == results
 
 
 def test_stability_table_is_a_report_section(tiny_report):

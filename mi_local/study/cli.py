@@ -130,10 +130,18 @@ def add_report_command(subparsers) -> None:
                    help="render nothing: lay out the report in --out again from its "
                    "results.json (the summary, findings.md, report.html and the plots, in "
                    "--figure-format, of this version)")
+    r.add_argument("--schema", action="store_true",
+                   help="render nothing: print the JSON Schema of results.json (generated "
+                   "from mi_local.study.results; the file mi_local/study/results.schema.json)")
     r.set_defaults(func=cmd_report)
 
 
 def cmd_report(args) -> int:
+    if args.schema:
+        from mi_local.study import results
+
+        print(json.dumps(results.schema(), indent=1, ensure_ascii=False))
+        return 0
     if args.relayout:
         return relayout(Path(args.out), args.figure_format)
     return run(discover(args.only), args)
@@ -144,6 +152,7 @@ def relayout(out: Path, formats: Sequence[str] = ("png",)) -> int:
     its results.json: the same numbers and images, this version's summary, page and
     plots (redrawn from the numbers, nothing rendered)."""
     from mi_local.study import figures, report
+    from mi_local.study.results import ShapeError
 
     source = out / "results.json"
     try:
@@ -152,7 +161,11 @@ def relayout(out: Path, formats: Sequence[str] = ("png",)) -> int:
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise UsageError(f"--relayout: {source} is not a report's results.json ({err})") from None
     sections = [figures.replot(section, out, formats) for section in sections]
-    path = report.write_report(out, sections, header)
+    try:
+        path = report.write_report(out, sections, header)
+    except ShapeError as err:
+        raise UsageError(f"--relayout: {source} is not a results.json of this version "
+                         f"({err})") from None
     print(f"{path} laid out again from {source}", file=sys.stderr)
     return 0
 

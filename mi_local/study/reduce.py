@@ -2,8 +2,9 @@
 
 Plain computation, no rendering: metrics (:mod:`mi_local.metrics`), convergence and
 the squared bias (:mod:`mi_local.study.convergence`) per pair, the image-space fits'
-numbers as the executor made them, and the section of results.json that
-:mod:`mi_local.study.figures` draws from (it adds the files' paths to a copy).
+numbers as the executor made them, into the dataclasses of
+:mod:`mi_local.study.results` (whose JSON is the section of results.json that
+:mod:`mi_local.study.figures` draws from; it adds the files' paths to a copy).
 
 Both sides of a pair use the same seeds, so models that compute the same thing the
 same way (``lambert`` and ``diffuse``) give identical pixels, and a run with the same
@@ -12,32 +13,38 @@ seeds gives the same pixels bit for bit.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from mi_local import metrics
-from mi_local.study import convergence
+from mi_local.study import convergence, results
 from mi_local.study.plan import GroupPlan, PairPlan
 from mi_local.study.spec import Budget, Experiment
 
 
 @dataclass
 class Measured:
-    """One experiment, measured: ``section`` is plain JSON-able data (what results.json
-    holds); ``converged`` (group name -> (empirical, reference) image per pair) and
-    ``slices`` (BRDF-plots name -> panels of in-plane curves) are what figures draw."""
+    """One experiment, measured: ``result`` is its numbers (``section``: the same as plain
+    JSON-able data, what results.json holds); ``converged`` (group name -> (empirical,
+    reference) image per pair) and ``slices`` (BRDF-plots name -> panels of in-plane
+    curves) are what figures draw."""
 
     experiment: Experiment
     budget: Budget
-    section: dict
+    result: results.ExperimentResult
     converged: dict[str, list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
     #: group name -> (empirical, reference) image per pair at equal render time
     equal_time: dict[str, list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
     slices: dict[str, list[dict]] = field(default_factory=dict)
     #: table name -> {caption: linear sRGB image} (a :class:`Table` may return images)
     table_images: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+
+    @property
+    def section(self) -> dict:
+        """The result as plain data (a new copy each time)."""
+        return results.to_json(self.result)
 
 
 def converged(halves: tuple[str, str], images: Mapping
@@ -50,29 +57,28 @@ def converged(halves: tuple[str, str], images: Mapping
 
 
 def group(plan: GroupPlan, budget: Budget, images: Mapping, fits: Mapping[str, dict],
-          timed_by: bool = False, tick=lambda text: None
-          ) -> tuple[dict, list[tuple[np.ndarray, np.ndarray]], list[tuple]]:
-    """A group's section, its pairs' converged images and their equal-time images;
+          timed_by: bool = False, tick: Callable[[str], None] = lambda name: None
+          ) -> tuple[results.GroupResult, list[tuple[np.ndarray, np.ndarray]], list[tuple]]:
+    """A group's result, its pairs' converged images and their equal-time images;
     ``fits``: a mapped pair's image-space fit numbers, by pair name."""
     g = plan.group
-    out = {"name": g.name, "title": g.title,
-           "sweep": plan.sweep.quantity if plan.sweep else None,
-           "overlay": g.overlay, "note": g.note, "pairs": []}
-    shown, equal_time = [], []
+    pairs, shown, equal_time = [], [], []
     for pp in plan.pairs:
         numbers, emp, ref, same_time = pair(budget, pp, images, unbiased=g.overlay,
                                             timed_by=timed_by)
         if pp.pair.name in fits:
-            numbers["mapping"] = fits[pp.pair.name]
-        out["pairs"].append(numbers)
+            numbers.mapping = results.build(results.PairMapping, fits[pp.pair.name],
+                                            f"{pp.pair.name}.mapping")
+        pairs.append(numbers)
         shown.append((emp, ref))
         equal_time.append(same_time)
         tick(pp.pair.name)
-    return out, shown, equal_time
+    return results.GroupResult(g.name, g.title, plan.sweep.quantity if plan.sweep else None,
+                               g.overlay, g.note, pairs), shown, equal_time
 
 
 def pair(budget: Budget, pp: PairPlan, images: Mapping, unbiased: bool = False,
-         timed_by: bool = False) -> tuple[dict, np.ndarray, np.ndarray, tuple]:
+         timed_by: bool = False) -> tuple[results.PairResult, np.ndarray, np.ndarray, tuple]:
     """A pair's numbers (bias, its squared bias without the images' noise, metrics,
     convergence, speed, the equal-time images' numbers), its converged images and its
     equal-time images. ``unbiased``: the group overlays strategies for one quantity;
@@ -113,20 +119,24 @@ def pair(budget: Budget, pp: PairPlan, images: Mapping, unbiased: bool = False,
                                 "emp_time": conv["time_emp"][j],
                                 "emp_relmse": metrics.relmse(la[0][0][j], ref),
                                 "ref_relmse": metrics.relmse(lb[0][0][m], ref)}
-    numbers = {"name": pair.name, "x": pair.x, "empirical": pair.empirical.label,
-               "reference": pair.reference.label, "params_empirical": dict(
-                   pair.empirical.params), "params_reference": dict(pair.reference.params),
-               "metrics": numbers, "convergence": conv, "bias_sq": bias_sq,
-               "speed_ratio": conv["speed_ratio"],
-               "converged_seconds": {"empirical": emp_meta["seconds"],
-                                     "reference": ref_meta["seconds"]},
-               "mean_empirical": float(np.mean(emp)), "mean_reference": float(np.mean(ref))}
+    where = None
     if timed_by:
-        numbers["timed_by"] = [{"seed": k, "empirical": _where(e[1]), "reference": _where(r[1])}
-                               for k, (e, r) in enumerate(zip(la, lb, strict=True))]
+        where = [results.TimedBy(k, _where(e[1]), _where(r[1]))
+                 for k, (e, r) in enumerate(zip(la, lb, strict=True))]
+    numbers = results.PairResult(
+        name=pair.name, x=pair.x, empirical=pair.empirical.label,
+        reference=pair.reference.label, params_empirical=dict(pair.empirical.params),
+        params_reference=dict(pair.reference.params),
+        metrics=results.build(results.Metrics, numbers, f"{pair.name}.metrics"),
+        convergence=results.build(results.Convergence, conv, f"{pair.name}.convergence"),
+        bias_sq=results.build(results.BiasSq, bias_sq, f"{pair.name}.bias_sq"),
+        speed_ratio=results.build(results.Interval, conv["speed_ratio"]),
+        converged_seconds=results.ConvergedSeconds(emp_meta["seconds"], ref_meta["seconds"]),
+        mean_empirical=float(np.mean(emp)), mean_reference=float(np.mean(ref)),
+        timed_by=where)
     return numbers, emp, ref, same_time
 
 
-def _where(meta: dict) -> dict:
+def _where(meta: dict) -> results.Where:
     """Who timed a ladder (nulls: in-process, by an earlier run without a cluster)."""
-    return {"host": meta.get("host"), "worker": meta.get("worker")}
+    return results.Where(meta.get("host"), meta.get("worker"))

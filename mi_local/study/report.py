@@ -5,8 +5,10 @@ Every number shown is read from the sections (plain data from
 :mod:`mi_local.study.figures`); the summary findings are generated from those
 numbers, with each experiment's answer to its question, by
 :mod:`mi_local.study.findings`. :mod:`mi_local.study.page` lays the page out; this
-module writes it with its static assets, colour maps and tables as CSV. Each
-section is also kept as ``sections/NAME.json`` beside the report.
+module writes it with its static assets, colour maps and tables as CSV. What it
+writes to results.json is a :class:`mi_local.study.results.Results`: a section or
+header of another shape is a :class:`~mi_local.study.results.ShapeError` that names
+the key, before anything is written.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import time
 from pathlib import Path
 
 from mi_local import io
-from mi_local.study import page, viewer
+from mi_local.study import page, results, viewer
 from mi_local.study.figures import colorbar_png
 from mi_local.study.findings import answer, finding, summary_rows
 from mi_local.study.page import fmt_g as _g
@@ -82,8 +84,9 @@ def write_report(out_dir: Path, sections: list[dict], header: dict) -> Path:
     sections = [{**sec, "question": sec.get("question", "")} for sec in sections]
     sections = [{**sec, "answer": answer(sec)} for sec in sections]
     summary = summary_rows(sections)
-    io.write_json(out_dir / "results.json",
-                  {"header": header, "summary": summary, "experiments": sections})
+    checked = results.build(results.Results, {"header": header, "summary": summary,
+                                              "experiments": sections})
+    io.write_json(out_dir / "results.json", results.to_json(checked))
     colorbar_png(out_dir)
     io.write_text(out_dir / "findings.md", findings_markdown(summary, header, sections))
     copy_assets(out_dir)

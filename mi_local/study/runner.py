@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable, Sequence
 
 from mi_local.render import timed_render
-from mi_local.study import brdf, execute, reduce, scenes
+from mi_local.study import brdf, execute, reduce, results, scenes
 from mi_local.study import mapping as mapping_mod
 from mi_local.study import plan as plan_mod
 from mi_local.study.cache import RenderCache
@@ -135,43 +135,44 @@ class Runner:
                 images.update(got)
         ex.end_experiment()
         exp = plan.resolved
-        section = {"name": exp.name, "title": exp.title, "description": exp.description,
-                   "question": exp.question, "budget": b.name,
-                   "groups": [], "brdf": [], "figures": []}
-        measured = Measured(exp, b, section)
+        converged, equal_time, slices, table_images = {}, {}, {}, {}
+        groups = []
         for group in plan.groups:
             out, shown, same_time = reduce.group(
                 group, b, images, fits, ex.records_where,
                 lambda name: self.progress.tick(1, f"{exp.name}: metrics {name}"))
-            section["groups"].append(out)
-            measured.converged[group.group.name] = shown
-            measured.equal_time[group.group.name] = same_time
+            groups.append(out)
+            converged[group.group.name] = shown
+            equal_time[group.group.name] = same_time
+        brdf_sections = []
         for plots in exp.brdf:
             self.progress.say(f"{exp.name}: BRDF plots {plots.name}")
             out, panels = brdf.plots_section(plots, b.albedo_samples)
-            section["brdf"].append(out)
-            measured.slices[plots.name] = panels
+            brdf_sections.append(results.build(results.BRDFSection, out, f"{exp.name}.brdf"))
+            slices[plots.name] = panels
             self.progress.tick()
-        if plan.mapping is not None:
-            section["mapping"] = dict(plan.mapping)
-        section["tables"] = []
+        table_results = []
         for table in exp.tables:
             self.progress.say(f"{exp.name}: table {table.name}")
             columns, cells, numbers, *extra = (
                 table.compute(b, tables[table.renders]) if table.renders is not None
                 else table.compute(b))
-            measured.table_images[table.name] = extra[0] if extra else {}
-            section["tables"].append({
-                "name": table.name, "title": table.title, "note": table.note,
-                "columns": list(columns), "cells": [list(map(str, c)) for c in cells],
-                "numbers": numbers})
+            table_images[table.name] = extra[0] if extra else {}
+            table_results.append(results.TableResult(
+                table.name, table.title, table.note, list(columns),
+                [list(map(str, c)) for c in cells], numbers))
             self.progress.tick()
-        section["compile_seconds"] = {
-            j.setup.label: ex.compile_time(j.structure_key) for j in plan.jobs}
-        section["lighting_pass_seconds"] = {
-            j.setup.label: t for j in plan.jobs if (t := ex.compile_time(j.structure_key, True))}
-        section["renders"] = len(plan.jobs)
-        section["wall_seconds"] = time.perf_counter() - t_start
+        result = results.ExperimentResult(
+            name=exp.name, title=exp.title, description=exp.description,
+            question=exp.question, budget=b.name, groups=groups, brdf=brdf_sections,
+            figures=[], tables=table_results,
+            compile_seconds={j.setup.label: ex.compile_time(j.structure_key) for j in plan.jobs},
+            lighting_pass_seconds={j.setup.label: t for j in plan.jobs
+                                   if (t := ex.compile_time(j.structure_key, True))},
+            renders=len(plan.jobs), wall_seconds=time.perf_counter() - t_start,
+            mapping=(results.build(results.MappingFit, dict(plan.mapping), f"{exp.name}.mapping")
+                     if plan.mapping is not None else None))
+        measured = Measured(exp, b, result, converged, equal_time, slices, table_images)
         ex.release(k for u in todo for k in u.outputs)
         return measured
 
