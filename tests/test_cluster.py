@@ -106,6 +106,7 @@ def test_local_cluster_gives_bit_identical_images_and_equal_metrics(in_process, 
     assert_same_answers(ref_dir, tmp_path, ref, got)
     workers = got["header"]["cluster"]["workers"]
     assert len(workers) == 2 and all(w["threads"] == 1 for w in workers)
+    assert 0 < got["header"]["cluster"]["client_wait_seconds"] < got["header"]["wall_seconds"]
     addresses = {w["address"] for w in workers}
     pairs = [p for e in got["experiments"] for g in e["groups"] for p in g["pairs"]]
     for pair in pairs:  # each seed's A/B ladders were timed by one worker of the cluster

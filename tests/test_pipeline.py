@@ -170,3 +170,31 @@ def test_the_plan_says_where_each_parameter_goes():
     assert scenes.param_key(params, "material.exponent", "s") == "material.exponent"
     with pytest.raises(KeyError, match="s: no parameter 'bsdf.scale'"):
         scenes.param_key(params, "bsdf.scale", "s")  # no guessing by suffix
+
+
+def test_a_ladder_batch_renders_only_the_side_the_cache_lacks(tmp_path):
+    """A run killed between a batch's two stores keeps the side that finished: the next
+    run renders only the other; every other kind of unit runs whole."""
+    from mi_local.experiments import lambert_vs_diffuse
+    from mi_local.study import execute
+    from mi_local.study.runner import Runner
+    from mi_local.study.spec import BUDGETS
+
+    b = BUDGETS["tiny"]
+    exp = lambert_vs_diffuse.spec(b)
+    exp.brdf = []
+    runner = Runner(b, RenderCache(tmp_path), progress=False)
+    made = runner.plan(exp)
+    runner.run(made)
+    batch = next(u for u in execute.units(made) if u.kind == "ladder")
+    kept, gone = batch.outputs
+    stamp = RenderCache(tmp_path).path(kept).stat().st_mtime_ns
+    RenderCache(tmp_path).path(gone).unlink()
+    again = Runner(b, RenderCache(tmp_path), progress=False)
+    again.run(again.plan(exp))
+    assert again.rendered == 1
+    assert RenderCache(tmp_path).path(kept).stat().st_mtime_ns == stamp
+    assert execute.missing_part(batch, [gone]).outputs == (gone,)
+    assert execute.missing_part(batch, [kept, gone]) is batch
+    converged = next(u for u in execute.units(made) if u.kind == "converged")
+    assert execute.missing_part(converged, converged.outputs) is converged

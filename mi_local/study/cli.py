@@ -244,6 +244,8 @@ def run(modules: list[ModuleType], args) -> int:
         runner.close_bar()
         runner.close()
         cluster_info = connection.summary() if connection is not None else None
+        if cluster_info is not None:  # the client's own share of the wall time is the rest
+            cluster_info["client_wait_seconds"] = runner.executor.wait_seconds
         if connection is not None:
             connection.close()
     header = report.header_info(budget.name)

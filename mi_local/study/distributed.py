@@ -38,6 +38,7 @@ from __future__ import annotations
 import logging
 import os
 import socket
+import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -191,6 +192,7 @@ class DaskExecutor(Executor):
         self._making: dict[str, object] = {}  # output key -> the future that makes it
         self._scattered: dict[str, object] = {}  # a cache hit sent to the cluster once
         self._completed = None  # distributed.as_completed over the futures
+        self.wait_seconds = 0.0  # time the client spent waiting for a result
 
     # ------------------------------------------------------------ sending
 
@@ -202,12 +204,15 @@ class DaskExecutor(Executor):
         super().submit(todo)
         sent = []
         for unit in todo:
-            if any(k in self._making or k in self._held for k in unit.outputs):
+            if any(k in self._making for k in unit.outputs):
                 self.progress.tick(unit.steps, f"{unit.experiment}: {unit.label} (cached)")
                 continue  # met twice: in-process, a cache hit
-            if self._known(unit) is not None:
-                self.progress.tick(unit.steps, f"{unit.experiment}: {unit.label} (cached)")
+            hits, rest = self._known(unit)
+            if hits and unit.steps:
+                self.progress.tick(len(hits), f"{unit.experiment}: {unit.label} (cached)")
+            if rest is None:
                 continue
+            unit = rest
             inputs = {k: self._remote(k) for k in unit.inputs}
             fut = self.client.submit(run_task, self.variant, self.versions, self.budget, unit,
                                      inputs, key=f"mi-local-{unit.kind}-{make_key(unit.outputs)}",
@@ -242,7 +247,9 @@ class DaskExecutor(Executor):
         missing = set(unit.outputs) - self._held.keys()
         try:
             while missing:
+                t0 = time.perf_counter()
                 fut = next(self._completed, None)
+                self.wait_seconds += time.perf_counter() - t0
                 if fut is None:  # every future is in, and still some are missing
                     raise RuntimeError(f"the cluster returned no result for {len(missing)} "
                                        f"output(s), e.g. {sorted(missing)[0]}")

@@ -289,6 +289,17 @@ def table_unit(r: Renderer, inputs: Mapping, key: str, renders: Callable) -> Out
     return {key: renders(r.budget)}
 
 
+def missing_part(unit: Unit, missing: Sequence[str]) -> Unit:
+    """The unit reduced to its ``missing`` outputs: a ladder batch renders only the
+    ladders the cache lacks (one side, after a run killed between the two stores, is not
+    rendered again: what finished is kept); any other unit runs whole."""
+    if unit.kind != "ladder" or len(missing) == len(unit.outputs):
+        return unit
+    jobs = tuple(j for j in unit.args[0] if j.key in missing)
+    return replace(unit, outputs=tuple(j.key for j in jobs), args=(jobs, *unit.args[1:]),
+                   steps=len(jobs))
+
+
 def fit_spps(budget: Budget) -> tuple[int, int]:
     """(the image-space search's spp, the mappings' measured spp)."""
     return max(2, budget.ladder_max // 32), max(8, budget.ladder_max // 8)
@@ -371,28 +382,27 @@ class Executor:
                 self._uses[key] += 1
 
     def result(self, unit: Unit) -> Outputs:
-        got = self._known(unit)
-        if got is not None:
-            self.progress.tick(unit.steps, f"{unit.experiment}: {unit.label} (cached)")
-            return got
-        inputs = {k: self._input(k) for k in unit.inputs}
-        self.renderer.enter(unit.experiment)
-        made = unit.fn(self.renderer, inputs, *unit.args)
+        hits, todo = self._known(unit)
+        if hits and unit.steps:
+            self.progress.tick(len(hits), f"{unit.experiment}: {unit.label} (cached)")
+        if todo is None:
+            return hits
+        inputs = {k: self._input(k) for k in todo.inputs}
+        self.renderer.enter(todo.experiment)
+        made = todo.fn(self.renderer, inputs, *todo.args)
         self.note_compiles(self.renderer.take_compiles())
-        return self.finish(unit, made)
+        return {**hits, **self.finish(todo, made)}
 
-    def _known(self, unit: Unit) -> Outputs | None:
-        """The unit's outputs where this run holds them or the cache has them all."""
-        if all(k in self._held for k in unit.outputs):
-            return {k: self._held[k] for k in unit.outputs}
+    def _known(self, unit: Unit) -> tuple[Outputs, Unit | None]:
+        """(the unit's outputs this run holds or the cache has, the unit that makes the
+        rest: None when nothing is missing; see :func:`missing_part`)."""
         hits = {}
         for key in unit.outputs:
-            hit = self.cache.load(key)
-            if hit is None:
-                return None
-            hits[key] = hit
-        self._held.update(hits)
-        return hits
+            hit = self._held.get(key) or self.cache.load(key)
+            if hit is not None:
+                hits[key] = self._held[key] = hit
+        missing = [k for k in unit.outputs if k not in hits]
+        return hits, (missing_part(unit, missing) if missing else None)
 
     def _input(self, key: str) -> tuple[np.ndarray, dict]:
         got = self._held.get(key) or self.cache.load(key)
@@ -409,8 +419,9 @@ class Executor:
             image, meta = as_stored(*made[key])
             self.cache.store(key, image, meta)
             out[key] = self._held[key] = image, meta
-            self.rendered += unit.steps > 0
-        self.progress.tick(unit.steps)
+        if unit.steps:  # a render unit: one step per render
+            self.rendered += len(unit.outputs)
+            self.progress.tick(len(unit.outputs))
         return out
 
     def note_compiles(self, measured: Mapping[str, tuple[float, float | None, str]]) -> None:

@@ -60,6 +60,9 @@ class Cluster:
     local: bool
     """a ``--workers`` LocalCluster"""
     workers: list[Worker]
+    client_wait_seconds: float | None = absent()
+    """seconds the client waited for the cluster's results; in the rest of the wall time
+    it worked itself (planning, reduction, figures, the page)"""
 
 
 @dataclass
