@@ -84,6 +84,12 @@ def test_an_experiment_is_resolved_and_planned_once_into_an_immutable_plan(tmp_p
     assert all(q["mapping"]["parameter"] == "alpha" for q in section["groups"][0]["pairs"])
 
 
+def _header(report) -> dict:
+    """A header as the command line completes it."""
+    return {**report.header_info("tiny"), "wall_seconds": 1.0, "cache": {
+        "root": "c", "hits": 0, "rendered": 1, "damaged_recomputed": 0}}
+
+
 def test_drawing_reads_the_results_and_never_writes_into_them(tmp_path):
     """figures.draw and replot, and report.write_report, return new data with the
     paths and answers added; what they were given is left as it was."""
@@ -104,12 +110,33 @@ def test_drawing_reads_the_results_and_never_writes_into_them(tmp_path):
     drawn_before = copy.deepcopy(drawn)
     again = figures.replot(drawn, tmp_path / "out")
     assert drawn == drawn_before and again == drawn
-    header = {**report.header_info("tiny"), "wall_seconds": 1.0, "cache": {
-        "root": "c", "hits": 0, "rendered": 1, "damaged_recomputed": 0}}
+    header = _header(report)
     report.write_report(tmp_path / "out", [drawn], header)
     assert drawn == drawn_before and "answer" not in drawn
     results = json.loads((tmp_path / "out" / "results.json").read_text())
     assert results["experiments"][0]["answer"]
+
+
+def test_relayout_refuses_a_results_json_of_another_shape(tmp_path, capsys):
+    from mi_local import cli
+    from mi_local.experiments import lambert_vs_diffuse
+    from mi_local.study import figures, report
+    from mi_local.study.runner import Runner
+    from mi_local.study.spec import BUDGETS
+
+    runner = Runner(BUDGETS["tiny"], RenderCache(tmp_path / "cache"), progress=False)
+    drawn = figures.draw(runner.run(runner.plan(lambert_vs_diffuse.spec(BUDGETS["tiny"]))),
+                         tmp_path / "out")
+    header = _header(report)
+    report.write_report(tmp_path / "out", [drawn], header)
+    assert cli.main(["report", "--relayout", "--out", str(tmp_path / "out")]) == 0
+    path = tmp_path / "out" / "results.json"
+    results = json.loads(path.read_text())
+    results["experiments"][0]["groups"][0]["pairs"][0]["metrics"]["psnr"] = 30.0
+    path.write_text(json.dumps(results))
+    assert cli.main(["report", "--relayout", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "is not a results.json of this version" in err and "psnr" in err, err
 
 
 def test_compare_results_sees_numbers_and_leaves_timings_out():

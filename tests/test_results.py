@@ -60,3 +60,10 @@ def test_an_absent_field_is_left_out_and_a_null_one_kept():
     assert results.to_json(fig) == {"path": "a.png", "caption": "A"}
     assert results.to_json(results.Figure("a.png", "A", {"svg": "a.svg"}))["formats"] == {
         "svg": "a.svg"}
+
+
+def test_the_command_prints_the_schema(capsys):
+    from mi_local import cli
+
+    assert cli.main(["report", "--schema"]) == 0
+    assert json.loads(capsys.readouterr().out) == results.schema()

@@ -55,6 +55,7 @@ from mi_local.study.plan import (
     traverse_keys,
     unit_key,
 )
+from mi_local.study.reduce import mean_image
 from mi_local.study.spec import Budget
 
 SCENES_KEPT = 12  # loaded scenes kept at once (least recently used go first)
@@ -195,11 +196,6 @@ def converged_unit(r: Renderer, inputs: Mapping, job: Job) -> Outputs:
     return {job.key: (result.image, {
         "seconds": result.seconds, "spp": job.spp, "seed": job.seed, "setup": job.setup.label,
         "params": dict(job.setup.params), "role": job.role, "date": _date()})}
-
-
-def mean_image(h1: np.ndarray, h2: np.ndarray) -> np.ndarray:
-    """A converged image: the mean of its two halves."""
-    return (0.5 * (h1.astype(np.float64) + h2)).astype(np.float32)
 
 
 def ladder_unit(r: Renderer, inputs: Mapping, jobs: Sequence[Job],

@@ -47,12 +47,16 @@ class Measured:
         return results.to_json(self.result)
 
 
+def mean_image(h1: np.ndarray, h2: np.ndarray) -> np.ndarray:
+    """A converged image: the mean of its two halves."""
+    return (0.5 * (h1.astype(np.float64) + h2)).astype(np.float32)
+
+
 def converged(halves: tuple[str, str], images: Mapping
               ) -> tuple[np.ndarray, dict, tuple[np.ndarray, np.ndarray]]:
     """(the converged image = the mean of its halves, meta, (half 1, half 2))."""
     (h1, m1), (h2, m2) = (images[k] for k in halves)
-    mean = (0.5 * (h1.astype(np.float64) + h2)).astype(np.float32)
-    return mean, {**m1, "seconds": m1["seconds"] + m2["seconds"],
+    return mean_image(h1, h2), {**m1, "seconds": m1["seconds"] + m2["seconds"],
                   "spp": m1["spp"] + m2["spp"]}, (h1, h2)
 
 
