@@ -111,9 +111,13 @@ class Job:
 
 @dataclass(frozen=True)
 class Unit:
-    """One piece of work: ``fn(renderer, inputs, *args) -> outputs`` (``inputs``: the
-    outputs of other units named in ``inputs``, by key). ``steps`` is its share of the
-    progress bar; ``jobs`` the render jobs it does (for the bar's text)."""
+    """One piece of work for an executor (:mod:`mi_local.study.execute`):
+    ``fn(renderer, inputs, *args) -> outputs``, a module-level function with picklable
+    arguments. ``kind``: mapping, table, converged, ladder or fit; ``outputs``: the cache
+    keys it writes, each (float32 array, JSON-able meta); ``inputs``: the keys of other
+    units' outputs it reads (given to ``fn`` by key); ``steps``: the renders it makes
+    (its share of the progress bar; 0 for a fit, a table or a mapping); ``label``: the
+    bar's text."""
 
     kind: str
     outputs: tuple[str, ...]
