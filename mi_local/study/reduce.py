@@ -56,8 +56,8 @@ def converged(halves: tuple[str, str], images: Mapping
               ) -> tuple[np.ndarray, dict, tuple[np.ndarray, np.ndarray]]:
     """(the converged image = the mean of its halves, meta, (half 1, half 2))."""
     (h1, m1), (h2, m2) = (images[k] for k in halves)
-    return mean_image(h1, h2), {**m1, "seconds": m1["seconds"] + m2["seconds"],
-                  "spp": m1["spp"] + m2["spp"]}, (h1, h2)
+    meta = {**m1, "seconds": m1["seconds"] + m2["seconds"], "spp": m1["spp"] + m2["spp"]}
+    return mean_image(h1, h2), meta, (h1, h2)
 
 
 def group(plan: GroupPlan, budget: Budget, images: Mapping, fits: Mapping[str, dict],
@@ -98,8 +98,8 @@ def pair(budget: Budget, pp: PairPlan, images: Mapping, unbiased: bool = False,
     e_own = [m["relmse"][ekey] for _, m in la]
     e_phys = [m["relmse"][rkey] for _, m in la]
     e_ref = [m["relmse"][rkey] for _, m in lb]
-    numbers = metrics.compare(emp, ref)
-    bias = numbers["relmse"]
+    image_metrics = metrics.compare(emp, ref)
+    bias = image_metrics["relmse"]
     ladder = b.ladder()
     # the converged images' own noise: relMSE ~ 1/spp, scaled from the last ladder step
     noise = (np.mean([e[-1] for e in e_own]) + np.mean([e[-1] for e in e_ref])) \
@@ -127,14 +127,15 @@ def pair(budget: Budget, pp: PairPlan, images: Mapping, unbiased: bool = False,
     if timed_by:
         where = [results.TimedBy(k, _where(e[1]), _where(r[1]))
                  for k, (e, r) in enumerate(zip(la, lb, strict=True))]
+    analysed = results.build(results.Convergence, conv, f"{pair.name}.convergence")
     numbers = results.PairResult(
         name=pair.name, x=pair.x, empirical=pair.empirical.label,
         reference=pair.reference.label, params_empirical=dict(pair.empirical.params),
         params_reference=dict(pair.reference.params),
-        metrics=results.build(results.Metrics, numbers, f"{pair.name}.metrics"),
-        convergence=results.build(results.Convergence, conv, f"{pair.name}.convergence"),
+        metrics=results.build(results.Metrics, image_metrics, f"{pair.name}.metrics"),
+        convergence=analysed,
         bias_sq=results.build(results.BiasSq, bias_sq, f"{pair.name}.bias_sq"),
-        speed_ratio=results.build(results.Interval, conv["speed_ratio"]),
+        speed_ratio=analysed.speed_ratio,
         converged_seconds=results.ConvergedSeconds(emp_meta["seconds"], ref_meta["seconds"]),
         mean_empirical=float(np.mean(emp)), mean_reference=float(np.mean(ref)),
         timed_by=where)

@@ -51,7 +51,7 @@ class Runner:
         self.cache = cache
         self.progress = Progress(progress)
         self.executor = (executor or Executor)(budget, cache, progress=self.progress)
-        self._announced: set[str] = set()  # the plans whose units submit() announced
+        self._units: dict[str, list] = {}  # plan name -> the units submit() announced
 
     @property
     def rendered(self) -> int:
@@ -110,17 +110,19 @@ class Runner:
 
     def submit(self, plans: Sequence[ExperimentPlan]) -> None:
         """Announce every unit of ``plans`` (a cluster starts on them all at once)."""
-        self.executor.submit(sorted((u for p in plans for u in execute.units(p)),
+        for p in plans:
+            self._units[p.name] = execute.units(p)
+        self.executor.submit(sorted((u for p in plans for u in self._units[p.name]),
                                     key=lambda u: execute.KINDS.index(u.kind)))
-        self._announced.update(p.name for p in plans)
 
     def run(self, plan: ExperimentPlan) -> Measured:
         """Execute what ``plan`` needs and the cache lacks, and reduce: the experiment's
         numbers and arrays to draw."""
         t_start = time.perf_counter()
         ex, b = self.executor, self.budget
-        todo = execute.units(plan)
-        if plan.name not in self._announced:
+        todo = self._units.pop(plan.name, None)
+        if todo is None:  # not announced by submit()
+            todo = execute.units(plan)
             ex.submit(todo)
         images: dict = {}
         fits: dict[str, dict] = {}
