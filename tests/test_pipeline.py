@@ -10,6 +10,7 @@ import pytest
 
 from mi_local.study import brdf
 from mi_local.study.cache import RenderCache
+from mi_local.study.spec import BUDGETS
 
 UNIT_CALLS: list[str] = []
 
@@ -86,7 +87,7 @@ def test_an_experiment_is_resolved_and_planned_once_into_an_immutable_plan(tmp_p
 
 def _header(report) -> dict:
     """A header as the command line completes it."""
-    return {**report.header_info("tiny"), "wall_seconds": 1.0, "cache": {
+    return {**report.header_info(BUDGETS["tiny"]), "wall_seconds": 1.0, "cache": {
         "root": "c", "hits": 0, "rendered": 1, "damaged_recomputed": 0}}
 
 

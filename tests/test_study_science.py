@@ -10,7 +10,7 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from mi_local.study import brdf, convergence, findings, mapping
+from mi_local.study import bias, brdf, convergence, findings, mapping
 
 
 def _lobe(model: str, p: float, norm: str = "energy"):
@@ -151,76 +151,157 @@ def test_albedo_at_80_degrees_closed_forms():
 # ------------------------------------------------------------ the squared bias
 
 
-def _renders(rng, truth_e, truth_r, sigma):
-    return [t + rng.normal(0, sigma, t.shape) for t in (truth_e, truth_r, truth_e, truth_r)]
+def _parts(rng, truth, sigma, k=8, common=None):
+    """K noisy parts of ``truth``; ``common``: the same noise draws (common random numbers)."""
+    noise = common if common is not None else rng.normal(0, sigma, (k, *truth.shape))
+    return truth[None] + noise
 
 
-def test_bias_sq_is_unbiased_and_its_interval_covers():
-    """Synthetic images with a known relative bias and noise: the estimator's mean over
-    trials is the true squared bias (the one-image estimator is off by the noise), and
-    the 95 % interval covers the truth in about 95 % of the trials."""
+def test_bias_sq_is_unbiased_and_its_interval_measures_the_noise():
+    """Synthetic parts with a known relative bias, noise and a weight made of the
+    reference's own parts (the production estimator, weight included): the mean over
+    trials is the true squared bias, the jackknife SE matches the spread of the
+    estimates over trials, and the 95 % interval covers the truth about 95 % of the
+    time; the older estimator (weight = the mean of the very renders it divides) and
+    an interval over tiles fail the same checks."""
     rng = np.random.default_rng(7)
-    w = np.full((32, 32, 3), 1.0 - convergence.RELMSE_EPS)
-    truth_r = w
-    truth_e = w * 1.05  # relative bias 0.05: bias^2 = 0.0025
-    true = float((((truth_e - truth_r) / (w + convergence.RELMSE_EPS)) ** 2).mean())
-    est, covered, naive = [], 0, []
-    for _ in range(300):
-        e1, r1, e2, r2 = _renders(rng, truth_e, truth_r, 0.1)
-        sq = convergence.bias_sq(e1, r1, e2, r2, w)
+    truth_r = np.full((16, 16, 3), 0.5)
+    # a bias that varies across the image: its spread across pixels is no uncertainty
+    truth_e = truth_r * (1.0 + 0.1 * rng.uniform(-1, 1, truth_r.shape) + 0.05)
+    sigma = 0.2
+    est, ses = [], []
+    trials = 400
+    for _ in range(trials):
+        e, r = _parts(rng, truth_e, sigma), _parts(rng, truth_r, sigma)
+        sq = bias.bias_sq(e, r)
         est.append(sq["value"])
-        covered += sq["low"] <= true <= sq["high"]
-        naive.append(convergence.cross_relmse(r1, r2, e1, w))  # the old, one-image e
+        ses.append(sq["se"])
+        assert sq["dof"] == 7
     est = np.asarray(est)
-    assert abs(est.mean() - true) < 3 * est.std() / math.sqrt(len(est))
-    assert 0.9 <= covered / len(est) <= 0.99
-    assert np.mean(naive) > 3 * true  # bias^2 + Var(e) / w^2 = 0.0025 + 0.01
+    # the estimand: b^2 E[1 / (w + eps)^2] with w the mean of K - 2 = 6 reference parts
+    w = truth_r[None] + rng.normal(0, sigma / math.sqrt(6), (20000, 1, 1, 1))
+    inv = float((1.0 / (w + bias.RELMSE_EPS) ** 2).mean())
+    true = float(((truth_e - truth_r) ** 2).mean() * inv)
+    assert abs(est.mean() - true) < 3 * est.std() / math.sqrt(trials)
+    spread = est.std(ddof=1)
+    assert 1 / 1.25 < float(np.sqrt(np.mean(np.square(ses)))) / spread < 1.25
+    ivs = [bias.with_interval({"value": v, "se": se, "dof": 7}) for v, se in zip(est, ses)]
+    coverage = np.mean([iv["low"] <= true <= iv["high"] for iv in ivs])
+    assert 0.90 <= coverage <= 0.99
+    # the older estimator: weight = mean(r1, r2) of the renders it divides: biased low
+    old = []
+    for _ in range(400):
+        e, r = _parts(rng, truth_e, 0.1, 2), _parts(rng, truth_r, 0.1, 2)
+        old.append(float(((e[0] - r[0]) * (e[1] - r[1])
+                          / (0.5 * (r[0] + r[1]) + bias.RELMSE_EPS) ** 2).mean()))
+    old_true = float(((truth_e - truth_r) ** 2).mean()
+                     * (1.0 / (truth_r + bias.RELMSE_EPS) ** 2).mean())
+    assert abs(np.mean(old) - old_true) > 3 * np.std(old) / math.sqrt(400)
 
 
-def test_bias_sq_verdicts():
+def test_a_true_zero_is_centred_on_zero():
+    """One model under two sampling strategies: the same expectation, different noise.
+    The estimates of its squared bias scatter around 0 (about half below, half above)
+    and their intervals hold 0 about 95 % of the time; identical parts give exactly 0."""
+    rng = np.random.default_rng(11)
+    truth = np.full((16, 16, 3), 0.4) * (1 + 0.2 * rng.uniform(-1, 1, (16, 16, 3)))
+    values, holds = [], 0
+    for _ in range(300):
+        sq = bias.bias_sq(_parts(rng, truth, 0.3), _parts(rng, truth, 0.1))
+        values.append(sq["value"])
+        holds += sq["low"] <= 0 <= sq["high"]
+    below = sum(v < 0 for v in values)
+    assert 120 <= below <= 180  # a sign test at about 3.5 sigma
+    assert 0.90 <= holds / 300 <= 0.99
+    same = _parts(rng, truth, 0.3)
+    zero = bias.bias_sq(same, same.copy())
+    assert (zero["value"], zero["low"], zero["high"], zero["se"], zero["verdict"]) == (
+        0, 0, 0, 0, "agrees")
+
+
+def test_bias_sq_verdicts_and_part_count():
     rng = np.random.default_rng(1)
-    w = np.full((64, 64, 3), 0.5)
-    same = w + rng.normal(0, 0.05, w.shape)
-    zero = convergence.bias_sq(same, same, same * 0.9, same * 0.9, w)  # common random numbers
-    assert (zero["value"], zero["low"], zero["high"], zero["verdict"]) == (0, 0, 0, "agrees")
-    far = convergence.bias_sq(*_renders(rng, w * 1.5, w, 0.05), w)
-    assert far["verdict"] == "differs" and far["low"] > convergence.EQUIVALENCE_MARGIN
-    near = convergence.bias_sq(*_renders(rng, w * 1.01, w, 0.01), w)
-    assert near["verdict"] == "agrees" and near["high"] < convergence.EQUIVALENCE_MARGIN
-    noisy = convergence.bias_sq(*_renders(rng, w * 1.03, w, 0.5), w)
+    w = np.full((32, 32, 3), 0.5)
+    far = bias.bias_sq(_parts(rng, w * 1.5, 0.05), _parts(rng, w, 0.05))
+    assert far["verdict"] == "differs" and far["low"] > bias.EQUIVALENCE_MARGIN
+    near = bias.bias_sq(_parts(rng, w * 1.01, 0.01), _parts(rng, w, 0.01))
+    assert near["verdict"] == "agrees" and near["high"] < bias.EQUIVALENCE_MARGIN
+    noisy = bias.bias_sq(_parts(rng, w * 1.03, 2.0), _parts(rng, w, 2.0))
     assert noisy["verdict"] == "undecided"
+    with pytest.raises(ValueError, match="at least 4 parts"):
+        bias.bias_sq(_parts(rng, w, 0.1, 2), _parts(rng, w, 0.1, 2))
+
+
+def test_paired_difference_is_calibrated_and_sharper_than_independent():
+    """Two mappings measured against the same empirical parts: the paired difference's
+    SE matches the spread of the differences over trials, and is far smaller than the
+    independent one (the empirical noise cancels)."""
+    rng = np.random.default_rng(5)
+    w = np.full((16, 16, 3), 0.5)
+    diffs, ses, indep = [], [], []
+    for _ in range(300):
+        e = _parts(rng, w * 1.2, 0.2)
+        ref = _parts(rng, w, 0.05)
+        a, b = _parts(rng, w * 1.05, 0.05), _parts(rng, w * 1.1, 0.05)
+        ta, tb = bias.bias_terms(e, a, ref), bias.bias_terms(e, b, ref)
+        d = bias.difference(ta, tb)
+        diffs.append(d["value"])
+        ses.append(d["se"])
+        indep.append(bias.difference(bias.estimate(ta), bias.estimate(tb))["se"])
+    spread = np.std(diffs, ddof=1)
+    assert 1 / 1.3 < float(np.sqrt(np.mean(np.square(ses)))) / spread < 1.3
+    assert np.mean(indep) > 2 * np.mean(ses)
+    assert np.mean(diffs) > 0  # 1.2 / 1.05 is farther than 1.2 / 1.1
+
+
+def test_signed_difference_says_which_side_is_brighter():
+    rng = np.random.default_rng(3)
+    w = np.full((16, 16, 3), 0.5)
+    bright = bias.signed(_parts(rng, w * 1.02, 0.05), _parts(rng, w, 0.05))
+    assert bright["verdict"] == "empirical brighter" and bright["low"] > 0
+    dark = bias.signed(_parts(rng, w * 0.98, 0.05), _parts(rng, w, 0.05))
+    assert dark["verdict"] == "physical brighter"
+    values = [bias.signed(_parts(rng, w, 0.3), _parts(rng, w, 0.3)) for _ in range(200)]
+    assert 0.9 <= np.mean([v["low"] <= 0 <= v["high"] for v in values]) <= 0.99
 
 
 def test_mappings_tie_unless_one_wins_outside_the_paired_interval():
     rng = np.random.default_rng(2)
     w = np.full((32, 32, 3), 0.5)
-    e1, e2 = (w + rng.normal(0, 0.02, w.shape) for _ in range(2))
+    emp = _parts(rng, w, 0.02)
+    ref = _parts(rng, w * 1.2, 0.02)  # the pair's own alpha (0.3): 20 % off
 
-    def terms_at(alpha, spp, search):  # physical image off by (alpha - 0.1) relative
-        r1, r2 = (w * (1 + (alpha - 0.1)) + rng.normal(0, 0.02, w.shape) for _ in range(2))
-        return convergence.bias_terms(e1, r1, e2, r2, w)
+    def render_at(alpha, stream):  # physical image off by (alpha - 0.1) relative
+        count = 2 if stream == "search" else 8
+        return w * (1 + (alpha - 0.1)) + rng.normal(0, 0.02, (count, *w.shape))
 
-    own = terms_at(0.3, 8, False)
-    out = mapping.compare({"walter": 0.1, "brdf_fit": 0.3, "brdf_image": 0.1001}, terms_at,
-                          own, 2, 8, 8)
+    out = mapping.compare({"walter": 0.1, "brdf_fit": 0.3, "brdf_image": 0.1001}, render_at,
+                          emp, ref, 8, 8)
     assert out["best"] in ("walter", "brdf_image", "image_fit")
     assert "brdf_fit" not in out["tied"] and len(out["tied"]) >= 2
-    assert out["differences"].get("brdf_fit", {"low": 1})["low"] > 0
-    assert out["brdf_fit"]["bias"] == pytest.approx(float(own.mean()))
-    lo, hi = out["image_fit"]["bracket"]
-    assert lo <= 0.1 / 2.4 and hi >= 0.3 * 2.4
+    assert out["differences"]["brdf_fit"]["low"] > 0
+    assert out["differences"]["brdf_fit"]["verdict"] == "higher"
+    assert out["brdf_fit"]["bias"] == pytest.approx(bias.bias_sq(emp, ref)["value"])
+    lo, hi = out["image_fit"]["bracket"]  # around the best closed form, 2.5x either way
+    assert lo == pytest.approx(0.1 / 2.5, rel=0.01) and hi == pytest.approx(0.25, rel=0.01)
+    # the image-space fit is the best point the search evaluated, closed forms included
+    starts = out["image_fit"]["closed_forms"]
+    assert set(starts) == {"walter", "brdf_fit", "brdf_image"}
+    assert out["image_fit"]["search_objective"] <= min(starts.values())
 
 
 # ------------------------------------------------------------ findings
 
 
 def _pair(name, x, value, low, high, verdict, walter=None):
-    sq = {"value": value, "low": low, "high": high, "verdict": verdict, "margin": 1e-3}
+    sq = {"value": value, "low": low, "high": high, "verdict": verdict, "margin": 1e-3,
+          "se": (high - low) / (2 * 2.365), "dof": 7}
     p = {"name": name, "x": x, "bias_sq": sq,
          "convergence": {"bias": value + 0.01, "bias_significant": True,
                          "time_to_target": 1.0, "time_stops_improving": None}}
     if walter is not None:
-        ws = {"value": walter, "low": walter * 0.9, "high": walter * 1.1, "verdict": "differs"}
+        ws = {"value": walter, "low": walter * 0.9, "high": walter * 1.1, "verdict": "differs",
+              "se": walter * 0.1 / 2.365, "dof": 7}
         p["mapping"] = {"walter": {"alpha": 0.1, "bias": walter, "bias_sq": ws},
                         "brdf_fit": {"alpha": 0.2, "bias": value, "bias_sq": sq},
                         "best": "walter", "tied": ["walter"]}
@@ -266,6 +347,8 @@ def _overlay(name, times, reference="m lobe+MIS", ties=()):
         pairs.append({"name": f"{name} {label}", "x": None, "empirical": label,
                       "reference": reference,
                       "convergence": {"time_to_target": t, "bias": 0.0,
+                                      "time_to_target_seeds": (
+                                          [t * 0.97, t, t * 1.03] if t else [None] * 3),
                                       "time_to_target_extrapolated": False,
                                       "equal_time": rows, "time_stops_improving": None}})
     return {"name": name, "title": name, "sweep": None, "overlay": True, "note": "",
@@ -279,11 +362,14 @@ def test_sampling_answer_is_one_sentence_over_every_group():
         _overlay("m_p1000", {"m lobe+MIS": 0.25, "m cosine+MIS": 2.5, "m lobe only": 50.0}),
         _overlay("m_p10000", {"m lobe+MIS": 0.3, "m cosine+MIS": None, "m lobe only": 60.0})]}
     text = findings.answer(sec)
-    assert text.startswith("lobe+MIS reaches 1% relMSE first in 3 of 3 cases (200 ms to 300 ms)")
+    # at p=10 cosine+MIS is 1.05x, inside the seeds' 3 % timing noise: no winner there
+    assert text.startswith("lobe+MIS reaches 1% relMSE first in 2 of 3 cases (250 ms to 300 ms)"
+                           "; in 1 of 3 cases no strategy is first outside the noise of the "
+                           "seeds' times (lobe+MIS tied with cosine+MIS)")
     assert "cosine+MIS 1.05x to 10x (tied at every equal time in 1 of 2)" in text
     assert "lobe only 150x to 200x" in text
-    assert "not reached within 10000x the ladder's longest render: cosine+MIS in 1 case" in text
-    far = _overlay("m_p1e5", {"m lobe+MIS": 0.3, "m cosine+MIS": 3e20, "m lobe only": 60.0})
+    assert "not reached within 100x the ladder's longest render: cosine+MIS in 1 case" in text
+    far = _overlay("m_p1e5", {"m lobe+MIS": 0.3, "m cosine+MIS": 3e20, "m lobe only": 30.0})
     for p in far["pairs"]:
         p["convergence"]["time_emp"] = [0.01, 0.1, 0.4]
     text = findings.answer({**sec, "groups": [*sec["groups"], far]})
@@ -326,10 +412,20 @@ def test_ranked_answer_names_the_closest_only_outside_the_intervals():
         group("gouraud", [(0.038, 0.026, 0.05), (0.0028, 0.002, 0.0049)])]}
     text = findings.answer(sec)
     assert text.startswith("At triangles = 80 phong shading comes closest (0.03 [0.02, 0.04]), "
-                           "tied within the 95 % intervals with gouraud shading")
+                           "tied within the 95 % interval of their difference with "
+                           "gouraud shading")
     assert "ahead of flat shading (0.25 [0.2, 0.3])" in text
     assert "at triangles = 1280 phong shading comes closest" in text
     assert "gouraud shading 0.7 to 0.8x the time of fine." in text
+    # measured against the same reference renders, the paired difference decides: its
+    # interval lies below 0 though the two intervals overlap
+    sec["contrasts"] = [{"group_a": "shading_gouraud", "pair_a": "gouraud 80.0",
+                         "group_b": "shading_phong", "pair_b": "phong 80.0", "difference": {
+                             "value": 0.008, "low": 0.006, "high": 0.01, "se": 0.001,
+                             "dof": 7, "verdict": "higher"}}]
+    text = findings.answer(sec)
+    assert text.startswith("At triangles = 80 phong shading comes closest (0.03 [0.02, 0.04]), "
+                           "ahead of gouraud shading (0.038 [0.026, 0.05]) and flat shading")
 
 
 def test_an_agreeing_pair_has_no_stopping_time():

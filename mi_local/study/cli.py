@@ -89,6 +89,10 @@ def _add_options(p: argparse.ArgumentParser, default_out: str) -> None:
     mode.add_argument("--budget", dest="budget", choices=("tiny", "quick", "full"),
                       help="name the budget directly (tiny: for tests)")
     p.add_argument("--out", default=default_out, help=f"output folder (default: {default_out})")
+    p.add_argument("--seed", type=_seed, default=0, metavar="N",
+                   help="the run's seed: every render's seed (converged parts, ladders, "
+                   "searches, weights) derives from it, so another N is an independent "
+                   "replicate, rendered afresh (default: 0)")
     p.add_argument("--cache", default=None, help="render cache folder (default: "
                    "$MI_LOCAL_CACHE or ~/.cache/mi_local/study)")
     p.add_argument("--no-cache", action="store_true", help="render everything again")
@@ -110,6 +114,16 @@ def _add_options(p: argparse.ArgumentParser, default_out: str) -> None:
 
 
 FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= value < 2**31:
+        raise argparse.ArgumentTypeError(f"{value} is outside 0 .. 2^31 - 1")
+    return value
 
 
 def _figure_formats(text: str) -> tuple[str, ...]:
@@ -202,7 +216,7 @@ def run(modules: list[ModuleType], args) -> int:
     if args.threads:
         dr.set_thread_count(args.threads)
     t0 = time.perf_counter()
-    budget = BUDGETS[args.budget]
+    budget = replace(BUDGETS[args.budget], seed=args.seed)
     out = Path(args.out)
     cache = RenderCache(args.cache, enabled=not args.no_cache)
     connection = None
@@ -248,7 +262,7 @@ def run(modules: list[ModuleType], args) -> int:
             cluster_info["client_wait_seconds"] = runner.executor.wait_seconds
         if connection is not None:
             connection.close()
-    header = report.header_info(budget.name)
+    header = report.header_info(budget)
     if cluster_info is not None:  # the in-process header stays as it was
         header["cluster"] = cluster_info
     header["wall_seconds"] = time.perf_counter() - t0

@@ -26,6 +26,10 @@ import numpy as np
 #: per-render overheads, not sampling, dominate the time.
 FIT_MIN_SPP = 4
 TARGET = 0.01  # "time to 1% relMSE"
+#: a time extrapolated beyond this multiple of the ladder's longest render is "not
+#: reached" (None): a power law fitted to a few rungs says nothing that far out (flat
+#: slopes gave 2e24x and a plot axis to 1e13 s)
+EXTRAPOLATION_LIMIT = 100.0
 
 
 def fit_power_law(t: Sequence[float], err: Sequence[float],
@@ -198,6 +202,23 @@ def _rungs(spp, times: dict, errs: dict[str, dict]) -> list[dict]:
     return out
 
 
+def log_interval(times: Sequence[float | None]) -> list[float] | None:
+    """A 95 % interval [low, high] of a time from independent seeds' estimates: Student's
+    t on their logs (None where a seed has none, or with fewer than two)."""
+    if len(times) < 2 or any(t is None or not t > 0 for t in times):
+        return None
+    logs = np.log(np.asarray(times, float))
+    half = t95(len(logs) - 1) * float(logs.std(ddof=1)) / math.sqrt(len(logs))
+    return [float(math.exp(logs.mean() - half)), float(math.exp(logs.mean() + half))]
+
+
+def _within(t: float | None, longest: float) -> float | None:
+    """``t``, or None where it lies beyond EXTRAPOLATION_LIMIT x the longest render."""
+    if t is None or not math.isfinite(longest) or t > EXTRAPOLATION_LIMIT * longest:
+        return None
+    return t
+
+
 def analyse(spp: Sequence[int], t_emp: Sequence[Sequence[float]],
             e_own: Sequence[Sequence[float]], e_phys: Sequence[Sequence[float]],
             t_ref: Sequence[Sequence[float]], e_ref: Sequence[Sequence[float]],
@@ -248,6 +269,17 @@ def analyse(spp: Sequence[int], t_emp: Sequence[Sequence[float]],
         t_target = at_spp(cost_e, time_for(k_own, q_own, TARGET - floor))
     t_target_ref = at_spp(cost_r, time_for(k_ref, q_ref, TARGET))
     t_max = float(np.nanmax(t_e)) if len(t_e) else math.nan
+    t_max_ref = float(np.nanmax(t_r)) if len(t_r) else math.nan
+    t_stop, t_target = _within(t_stop, t_max), _within(t_target, t_max)
+    t_target_ref = _within(t_target_ref, t_max_ref)
+    # the same time per seed's ladder: its spread is the time's noise (timings and relMSE)
+    per_seed = []
+    for times, errs in zip(t_emp, e_own, strict=True):
+        kk, qq = fit_power_law(spp, errs, spp)
+        t_k = (None if floor >= TARGET else
+               _within(at_spp(time_model(spp, times), time_for(kk, qq, TARGET - floor)), t_max))
+        per_seed.append(t_k)
+    target_interval = log_interval(per_seed) if t_target is not None else None
     # relative noise of a median time, turned into relMSE noise along a ~1/t curve
     slope_e = abs(s_phys) if math.isfinite(s_phys) else 1.0
     slope_r = abs(s_ref) if math.isfinite(s_ref) else 1.0
@@ -296,6 +328,8 @@ def analyse(spp: Sequence[int], t_emp: Sequence[Sequence[float]],
         "bias": bias, "noise_floor": noise_floor, "bias_significant": bool(significant),
         "time_stops_improving": t_stop,
         "time_to_target": t_target,
+        "time_to_target_seeds": per_seed,
+        "time_to_target_95": target_interval,
         "time_to_target_extrapolated": t_target is not None and t_target > t_max,
         "time_to_target_ref": t_target_ref,
         "speed_ratio": ratio,
@@ -304,85 +338,7 @@ def analyse(spp: Sequence[int], t_emp: Sequence[Sequence[float]],
     }
 
 
-# ------------------------------------------------------- image-space fit
-
-RELMSE_EPS = 0.01  # pbrt's, as in mi_local.metrics
-
-
-def cross_relmse(a: np.ndarray, b: np.ndarray, target: np.ndarray,
-                 weight: np.ndarray | None = None) -> float:
-    """An unbiased estimate of the relMSE between E[a] and ``target`` from two independent
-    renders a, b: mean of (a - t)(b - t) / (w + eps)^2, relative to ``weight`` w (default:
-    the target itself; a fixed image, so that the estimate stays unbiased). The renders'
-    variance cancels in expectation, so a noisy search still aims at the converged bias."""
-    a, b, t = (np.asarray(x, np.float64) for x in (a, b, target))
-    w = t if weight is None else np.asarray(weight, np.float64)
-    return float(((a - t) * (b - t) / (w + RELMSE_EPS) ** 2).mean())
-
-
-#: the squared-bias test: a pair "agrees" when its squared relative bias is shown below
-#: this margin, a tenth of the 1 % relMSE target (a floor that small moves the time to
-#: the target by about 10 % at most)
-EQUIVALENCE_MARGIN = 0.1 * TARGET
-BLOCKS = 8  # the interval is over BLOCKS x BLOCKS tiles of pixels
-#: Student's t at BLOCKS^2 - 1 = 63 degrees of freedom: one-sided 95 %, two-sided 95 %
-T_ONE_95, T_TWO_95 = 1.669, 1.998
-
-
-def bias_terms(e1: np.ndarray, r1: np.ndarray, e2: np.ndarray, r2: np.ndarray,
-               weight: np.ndarray) -> np.ndarray:
-    """Per-pixel (channel-mean) products (e1 - r1)(e2 - r2) / (w + eps)^2 of two
-    independent pairs of renders: their mean estimates the squared relative bias
-    mean((E[e] - E[r])^2 / (w + eps)^2) without the renders' own variance."""
-    e1, r1, e2, r2, w = (np.asarray(x, np.float64) for x in (e1, r1, e2, r2, weight))
-    d = (e1 - r1) * (e2 - r2) / (w + RELMSE_EPS) ** 2
-    return d.mean(axis=2) if d.ndim == 3 else d
-
-
-def block_means(d: np.ndarray) -> np.ndarray:
-    """The means of ``d`` over BLOCKS x BLOCKS tiles (the unit of the interval: pixels
-    of a tile share the pixel filter's footprint, tiles hardly do)."""
-    rows = np.array_split(np.asarray(d, np.float64), BLOCKS, axis=0)
-    return np.array([t.mean() for r in rows for t in np.array_split(r, BLOCKS, axis=1)])
-
-
-def interval(value: float, blocks: np.ndarray, margin: float = EQUIVALENCE_MARGIN) -> dict:
-    """{value, low, high} (95 %, Student's t over the blocks) and the verdict:
-    ``agrees`` when two one-sided tests at 5 % put the value inside (-margin, margin),
-    ``differs`` when a one-sided test at 5 % puts it above the margin, else
-    ``undecided``. Identical blocks (all zero) give a zero-width interval."""
-    blocks = np.asarray(blocks, np.float64)
-    se = float(blocks.std(ddof=1) / math.sqrt(len(blocks))) if len(blocks) > 1 else math.inf
-    low, high = value - T_TWO_95 * se, value + T_TWO_95 * se
-    if value + T_ONE_95 * se < margin and value - T_ONE_95 * se > -margin:
-        verdict = "agrees"
-    elif value - T_ONE_95 * se > margin:
-        verdict = "differs"
-    else:
-        verdict = "undecided"
-    return {"value": float(value), "low": float(low), "high": float(high), "se": se,
-            "verdict": verdict, "margin": margin}
-
-
-def bias_sq(e1: np.ndarray, r1: np.ndarray, e2: np.ndarray, r2: np.ndarray,
-            weight: np.ndarray, margin: float = EQUIVALENCE_MARGIN) -> dict:
-    """The squared relative bias between two models from two independent pairs of renders
-    (e1, r1 with one seed, e2, r2 with another; the same seed within a pair keeps
-    models that compute the same thing exactly 0): the mean of :func:`bias_terms`, its
-    95 % interval over tiles and the equivalence verdict of :func:`interval`."""
-    d = bias_terms(e1, r1, e2, r2, weight)
-    return interval(float(d.mean()), block_means(d), margin)
-
-
-def paired_difference(d_a: np.ndarray, d_b: np.ndarray) -> dict:
-    """mean(d_a - d_b) of two :func:`bias_terms` maps measured against the same empirical
-    renders, with its 95 % interval over tiles (paired: the empirical noise cancels)."""
-    diff = np.asarray(d_a, np.float64) - np.asarray(d_b, np.float64)
-    out = interval(float(diff.mean()), block_means(diff))
-    out.pop("verdict")
-    out.pop("margin")
-    return out
-
+# ------------------------------------------------------- image-space search
 
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 

@@ -11,8 +11,8 @@ as it is submitted (:mod:`mi_local.study.execute` lists the kinds), in this orde
 * one task per converged half (setup = scene + parameters, variant, spp, seed);
 * one task per ladder batch (a pair's two timed A/B ladders at one seed index), so
   both sides of a timing comparison run on the same worker, in turn; it depends on
-  the converged halves its rungs are measured against;
-* one task per mapped pair's image-space fit, depending on both sides' halves.
+  the converged parts its rungs are measured against;
+* one task per mapped pair's image-space fit, depending on both sides' parts.
 
 A task runs the unit's own function on a worker-local
 :class:`~mi_local.study.execute.Renderer` (scenes stay loaded between tasks, as

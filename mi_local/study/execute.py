@@ -10,12 +10,12 @@ outputs. The study has five kinds, all built here from an
   :class:`~mi_local.study.spec.FittedAlpha` needs its numbers);
 * ``table``: a table's render unit (:attr:`mi_local.study.spec.Table.renders`: the
   gradient fits, the prism, the stability rows);
-* ``converged``: one converged half of a setup (a plan's converged
+* ``converged``: one converged part of a setup (a plan's converged
   :class:`~mi_local.study.plan.Job`);
 * ``ladder``: a pair's two timed ladders at one seed index, rendered A B A B ...
-  (reads the converged halves its rungs are measured against);
+  (reads the converged parts its rungs are measured against);
 * ``fit``: a mapped pair's roughness mappings compared in image space
-  (:func:`mi_local.study.mapping.compare`; reads both sides' converged halves).
+  (:func:`mi_local.study.mapping.compare`; reads both sides' converged parts).
 
 :class:`Executor` runs them in this process, each when its outputs are first asked
 for (:meth:`Executor.result`): from the cache (:class:`~mi_local.study.cache.RenderCache`)
@@ -40,28 +40,27 @@ import numpy as np
 
 from mi_local import metrics
 from mi_local.render import render, render_once, timed_pass, warm_up
-from mi_local.study import brdf, convergence, scenes
+from mi_local.study import brdf, scenes
 from mi_local.study import mapping as mapping_mod
+from mi_local.study.bias import mean_image
 from mi_local.study.cache import RenderCache, as_stored, make_key
 from mi_local.study.plan import (
-    CONVERGED_SEED,
     ExperimentPlan,
     Job,
     PairPlan,
     Unit,
     converged_keys,
     ladder_seed,
+    part_seeds,
     render_key,
+    seed_of,
     traverse_keys,
     unit_key,
 )
-from mi_local.study.reduce import mean_image
 from mi_local.study.spec import Budget
 
 SCENES_KEPT = 12  # loaded scenes kept at once (least recently used go first)
-WARM_SEED = 12345
-FIT_SEEDS = (777, 778)  # the image-space search's two renders (common random numbers)
-BIAS_SEEDS = (779, 780)  # the mappings' measured renders (apart from the search's)
+WARM_SEED = 12345  # warm-up renders: untimed, their pixels unused
 IMAGE_FIT_ITERS = 6
 #: the order in which units are sent: the longest first (tables), then what others wait on
 KINDS = ("mapping", "table", "converged", "ladder", "fit")
@@ -188,7 +187,7 @@ def _date() -> str:
 
 
 def converged_unit(r: Renderer, inputs: Mapping, job: Job) -> Outputs:
-    """A converged half: one render at ``job.spp``, in bounded passes."""
+    """A converged part: one render at ``job.spp``, in bounded passes."""
     scene = r.ready(job)
     r.say(f"{job.experiment}: {job.setup.label} @ {job.spp} spp")
     max_pass = max(1, (1 << 22) // (r.budget.res**2))  # bounded wavefront memory
@@ -199,13 +198,13 @@ def converged_unit(r: Renderer, inputs: Mapping, job: Job) -> Outputs:
 
 
 def ladder_unit(r: Renderer, inputs: Mapping, jobs: Sequence[Job],
-                halves: Mapping[str, tuple[str, str]]) -> Outputs:
+                parts: Mapping[str, tuple[str, ...]]) -> Outputs:
     """One batch of timed ladders (a pair's two sides at one seed index), rendered pass
     by pass in turn, B first for odd seeds; every pass repeated until its timing covers
-    ``min_timing``. ``halves``: each target converged key -> its two halves' keys (in
+    ``min_timing``. ``parts``: each target converged key -> its parts' keys (in
     ``inputs``). Seed index 0 keeps its rung images (for the equal-time images); the
     others keep only their numbers."""
-    converged = {t: mean_image(inputs[a][0], inputs[b][0]) for t, (a, b) in halves.items()}
+    converged = {t: mean_image([inputs[k][0] for k in keys]) for t, keys in parts.items()}
     todo = list(jobs)
     if todo[0].seed % 2:
         todo.reverse()  # B A for odd seeds: neither side always goes first
@@ -222,7 +221,7 @@ def ladder_unit(r: Renderer, inputs: Mapping, jobs: Sequence[Job],
             r.say(f"{job.experiment}: {job.setup.label} ladder {job.seed}, "
                   f"{st['done'] + spp} spp")
             scene = r.ready(job)
-            img, secs, reps, timed = timed_pass(scene, spp, ladder_seed(job.seed, i),
+            img, secs, reps, timed = timed_pass(scene, spp, ladder_seed(b, job.seed, i),
                                                 b.min_timing)
             part = img.astype(np.float64) * spp
             st["acc"] = part if st["acc"] is None else st["acc"] + part
@@ -253,27 +252,26 @@ def fit_unit(r: Renderer, inputs: Mapping, key: str, job: Job, pp: PairPlan,
     (:func:`mi_local.study.mapping.compare`): the model's own Walter mapping, the
     BRDF-space grid fit (the pair's own alpha: its bias is the pair's ``bias_sq``),
     the image-weighted BRDF fit where the experiment has one, and the image-space fit,
-    each with its squared bias relative to the pair's physical converged image.
-    ``job`` renders the reference's scene; ``inputs`` hold both sides' halves."""
+    each with its squared bias relative to the pair's physical converged parts.
+    ``job`` renders the reference's scene; ``inputs`` hold both sides' parts."""
     b = r.budget
     name, fitted = pp.fitted.parameter, pp.fitted.alpha
-    fit_spp, bias_spp = fit_spps(b)
-    e1, e2 = (inputs[k][0] for k in pp.empirical.halves)
-    r1, r2 = (inputs[k][0] for k in pp.reference.halves)
-    weight = mean_image(r1, r2)
+    emp = np.stack([inputs[k][0] for k in pp.empirical.parts])
+    ref = np.stack([inputs[k][0] for k in pp.reference.parts])
+    spp = fit_spp(b)
     r.say(f"{job.experiment}: image-space fit {pp.pair.name}")
 
-    def terms_at(alpha: float, spp: int, search: bool) -> np.ndarray:
+    def render_at(alpha: float, stream: str) -> np.ndarray:
+        """The physical side at ``alpha``: the search's two renders, or K measured parts."""
         j = replace(job, setup=replace(job.setup, params={**job.setup.params, name: alpha}))
         scene = r.ready(j)
-        s1, s2 = FIT_SEEDS if search else BIAS_SEEDS
-        return convergence.bias_terms(e1, render_once(scene, spp, s1), e2,
-                                      render_once(scene, spp, s2), weight)
+        count = 2 if stream == "search" else b.parts
+        return np.stack([render_once(scene, spp, seed_of(b.seed, stream, i))
+                         for i in range(count)])
 
-    own = convergence.bias_terms(e1, r1, e2, r2, weight)
     out = {"parameter": name, "model": fitted.model, "distribution": fitted.distribution,
-           "p": fitted.p, **mapping_mod.compare(dict(alphas), terms_at, own, fit_spp,
-                                                bias_spp, IMAGE_FIT_ITERS)}
+           "p": fitted.p, **mapping_mod.compare(dict(alphas), render_at, emp, ref, spp,
+                                                IMAGE_FIT_ITERS)}
     return {key: (np.zeros(1, np.float32), {"mapping": out})}
 
 
@@ -296,25 +294,27 @@ def missing_part(unit: Unit, missing: Sequence[str]) -> Unit:
                    steps=len(jobs))
 
 
-def fit_spps(budget: Budget) -> tuple[int, int]:
-    """(the image-space search's spp, the mappings' measured spp)."""
-    return max(2, budget.ladder_max // 32), max(8, budget.ladder_max // 8)
+def fit_spp(budget: Budget) -> int:
+    """spp of the image-space search's renders and of each measured part of a mapping:
+    8 at the quick budget, 16 at the full (2 and 4 spp searches lost sharp lobes in
+    their noise: the fit then lost to the closed-form mappings it starts from)."""
+    return max(8, budget.ladder_max // 8)
 
 
 def units(plan: ExperimentPlan) -> list[Unit]:
     """Every unit of ``plan`` after its mapping fit, in the order they are run
-    in-process: converged halves, ladder batches, image-space fits, tables."""
+    in-process: converged parts, ladder batches, image-space fits, tables."""
     b, name = plan.budget, plan.name
     out = [Unit("converged", (j.key,), converged_unit, (j,), experiment=name,
                 label=j.setup.label, steps=1) for j in plan.jobs if j.role == "converged"]
-    halves = {k[0]: k for k in (converged_keys(j.setup, b) for j in plan.jobs
-                                if j.role == "converged")}
+    parts = {k[0]: k for k in (converged_keys(j.setup, b) for j in plan.jobs
+                               if j.role == "converged")}
     batches: dict[int, list[Job]] = {}
     for j in plan.jobs:
         if j.role == "ladder":
             batches.setdefault(j.batch, []).append(j)
     for todo in batches.values():
-        need = {t: halves[t] for t in sorted({t for j in todo for t in j.targets})}
+        need = {t: parts[t] for t in sorted({t for j in todo for t in j.targets})}
         out.append(Unit("ladder", tuple(j.key for j in todo), ladder_unit, (tuple(todo), need),
                         tuple(k for pair in need.values() for k in pair), name,
                         f"{todo[0].setup.label} ladders {todo[0].seed}", len(todo)))
@@ -331,20 +331,22 @@ def _fit(plan: ExperimentPlan, pp: PairPlan) -> Unit:
     """The image-space fit of a mapped pair, keyed by what determines it."""
     b, mapping = plan.budget, dict(plan.mapping or {})
     pair, name, fitted = pp.pair, pp.fitted.parameter, pp.fitted.alpha
-    conv, skey = render_key(pair.reference, b, b.half_spp(), CONVERGED_SEED)
+    conv = pp.reference.converged
+    skey = render_key(pair.reference, b, b.part_spp(), part_seeds(b)[0])[1]
     alphas = {"walter": float(brdf.walter_alpha(fitted.model, fitted.p, mapping.get("eta"))),
               "brdf_fit": float(pair.reference.params[name])}
     if "image_weighted" in mapping:
         alphas["brdf_image"] = brdf.mapping_alpha(
             {"p": mapping["p"], "fits": mapping["image_weighted"]["fits"]}, fitted.model,
             fitted.distribution, fitted.p)
-    key = make_key({"mappings": 5, "reference": conv, "parameter": name,
-                    "empirical": pp.empirical.converged, "spp": list(fit_spps(b)),
-                    "iters": IMAGE_FIT_ITERS, "alphas": alphas})
+    key = make_key({"mappings": 6, "reference": conv, "parameter": name,
+                    "empirical": pp.empirical.converged, "spp": fit_spp(b),
+                    "parts": b.parts, "seed": b.seed, "iters": IMAGE_FIT_ITERS,
+                    "alphas": alphas})
     job = Job(conv, pair.reference, skey, 0, 0, "fit", plan.name,
               traverse=traverse_keys(pair.reference))
     return Unit("fit", (key,), fit_unit, (key, job, pp, alphas),
-                (*pp.empirical.halves, *pp.reference.halves), plan.name,
+                (*pp.empirical.parts, *pp.reference.parts), plan.name,
                 f"image-space fit {pair.name}")
 
 

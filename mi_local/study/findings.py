@@ -2,10 +2,12 @@
 rows, and per experiment the answer to its question.
 
 Plain text only (no markup: the report escapes it, results.json stores it as is).
-Squared biases are the pairs' ``bias_sq`` (:func:`mi_local.study.convergence.bias_sq`):
-a value, its 95 % interval and the verdict of the equivalence test against
-:data:`~mi_local.study.convergence.EQUIVALENCE_MARGIN`. Mappings are named the best
-only when they win outside their paired intervals; otherwise they tie.
+Squared biases are the pairs' ``bias_sq`` (:func:`mi_local.study.bias.bias_sq`):
+a value, its 95 % interval of Monte Carlo noise and the verdict of the equivalence
+test against :data:`~mi_local.study.bias.EQUIVALENCE_MARGIN`. A model is "closer"
+than another only when the interval of their difference lies on one side of 0
+(paired where the two share reference renders); mappings are named the best only
+when they win outside their paired intervals; otherwise they tie.
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ import math
 
 import numpy as np
 
-from mi_local.study.convergence import EQUIVALENCE_MARGIN, TARGET
+from mi_local.study.bias import EQUIVALENCE_MARGIN, difference, t_one95
+from mi_local.study.convergence import EXTRAPOLATION_LIMIT, TARGET
 
 MAPPINGS = {"walter": "the model's own Walter mapping", "brdf_fit": "the BRDF-space grid fit",
             "brdf_image": "the image-weighted BRDF fit", "image_fit": "the image-space fit"}
@@ -117,8 +120,8 @@ def _verdicts(group: dict) -> str:
 
 
 #: an extrapolated time to 1 % beyond this multiple of the ladder's longest render is
-#: reported as not reached (a flat slope extrapolated gave 2e24x in a quick report)
-FAR = 1e4
+#: reported as not reached (the reduction already leaves such times out)
+FAR = EXTRAPOLATION_LIMIT
 
 
 def _time_to_target(conv: dict) -> float | None:
@@ -153,8 +156,13 @@ def _finding(group: dict) -> str:
         extrapolated = {p["empirical"] for c, p in zip(conv, pairs, strict=True)
                         if c.get("time_to_target_extrapolated")}
         best_t, best = reach[0]
+        by_name = {p["empirical"]: p for p in pairs}
+        level = [n for _, n in reach[1:] if not _slower(by_name[n], by_name[best])]
         parts = [f"{best} reaches 1% relMSE first ({fmt_t(best_t)}"
-                 + (", extrapolated" if best in extrapolated else "") + ")"]
+                 + (", extrapolated" if best in extrapolated else "") + ")"
+                 if not level else
+                 f"{best} is fastest to 1% relMSE ({fmt_t(best_t)}), tied within the seeds' "
+                 f"timing noise with {_join(level)}"]
         for t, n in reach[1:]:
             ratio = t / best_t
             parts.append(f"{n} {ratio:.2f}x its time" if ratio < 10 else
@@ -244,13 +252,25 @@ def _pairs(sec: dict, **match) -> list[tuple[dict, dict]]:
             if all(v in g["name"] for v in match.values())]
 
 
-def _compare(a: dict, b: dict) -> int:
-    """-1: squared bias ``a`` below ``b`` outside both intervals; 1: above; 0: a tie."""
-    if a["high"] < b["low"]:
-        return -1
-    if a["low"] > b["high"]:
-        return 1
-    return 0
+def _compare(a: dict, b: dict, paired: dict | None = None) -> int:
+    """-1: squared bias ``a`` below ``b`` outside the noise of their difference; 1: above;
+    0: a tie. ``paired``: the difference a - b measured part by part against the same
+    reference renders (results' contrasts), where the two pairs share them; otherwise
+    the difference of two independent estimates."""
+    d = paired if paired is not None else difference(a, b)
+    return -1 if d["high"] < 0 else 1 if d["low"] > 0 else 0
+
+
+def _contrast(sec: dict, a: dict, b: dict) -> dict | None:
+    """The paired difference of pairs ``a`` - ``b`` of ``sec`` (None: they share no
+    reference renders)."""
+    for c in sec.get("contrasts") or []:
+        if (c["pair_a"], c["pair_b"]) == (a["name"], b["name"]):
+            return c["difference"]
+        if (c["pair_a"], c["pair_b"]) == (b["name"], a["name"]):
+            d = c["difference"]
+            return {**d, "value": -d["value"], "low": -d["high"], "high": -d["low"]}
+    return None
 
 
 def _ngan_answer(sec: dict) -> str:
@@ -275,7 +295,7 @@ def _ngan_answer(sec: dict) -> str:
             f"{_span([b['value'] for _, _, b, _ in rows])} and Phong's "
             f"{_span([p['value'] for _, _, _, p in rows])}; Blinn-Phong is closer at {better} "
             f"of {len(rows)} (distribution, reference, exponent) cases, farther at {worse} "
-            f"and tied within the 95 % intervals at {tie}.")
+            f"and tied (the difference's 95 % interval holds 0) at {tie}.")
     both = [(g, p) for g in sec["groups"] for p in g["pairs"]
             if "image_vs_brdf_image" in p.get("mapping", {})]
     if both:
@@ -408,6 +428,22 @@ def _strategy(label: str, prefix: str) -> str:
     return label[len(prefix):].strip() if label.startswith(prefix) else label
 
 
+def _slower(p: dict, q: dict) -> bool:
+    """Is pair ``p``'s time to 1 % longer than ``q``'s outside the noise of the seeds'
+    times? Welch's t on the per-seed log times, one-sided at 5 %."""
+    a = [t for t in p["convergence"].get("time_to_target_seeds") or [] if t]
+    b = [t for t in q["convergence"].get("time_to_target_seeds") or [] if t]
+    if len(a) < 2 or len(b) < 2:
+        return False
+    la, lb = np.log(a), np.log(b)
+    va, vb = la.var(ddof=1) / len(la), lb.var(ddof=1) / len(lb)
+    if va + vb == 0:
+        return bool(la.mean() > lb.mean())
+    den = (va**2 / (len(la) - 1) if va else 0.0) + (vb**2 / (len(lb) - 1) if vb else 0.0)
+    dof = (va + vb) ** 2 / den if den else len(la) + len(lb) - 2
+    return bool(la.mean() - lb.mean() > t_one95(dof) * math.sqrt(va + vb))
+
+
 def _sampling_answer(sec: dict) -> str:
     """Overlay groups (strategies against one reference, sampling_efficiency): which
     strategy reaches 1 % relMSE first, and the others' time ratios over every group."""
@@ -415,6 +451,7 @@ def _sampling_answer(sec: dict) -> str:
     if not groups:
         return _generic_answer(sec)
     first: dict[str, list[float]] = {}
+    tied_first: list[tuple[str, list[str]]] = []  # (fastest, those within its noise)
     ratios: dict[str, list[float]] = {}
     ties: dict[str, int] = {}
     never: dict[str, int] = {}
@@ -432,14 +469,18 @@ def _sampling_answer(sec: dict) -> str:
                 never[n] = never.get(n, 0) + 1
         if not reach:
             continue
-        best_t, best, _ = reach[0]
-        first.setdefault(best, []).append(best_t)
+        best_t, best, best_p = reach[0]
+        level = [n for t, n, p in reach[1:] if not _slower(p, best_p)]
+        if level:  # its lead is inside the timings' noise: a tie for first
+            tied_first.append((best, level))
+        else:
+            first.setdefault(best, []).append(best_t)
         for t, n, p in reach[1:]:
             ratios.setdefault(n, []).append(t / best_t)
             extrapolated += bool(p["convergence"].get("time_to_target_extrapolated"))
             if _tied_throughout(p, reference):
                 ties[n] = ties.get(n, 0) + 1
-    if not first:
+    if not first and not tied_first:
         return "No strategy reaches 1% relMSE within the budget."
     n = len(groups)
     def times(v: list[float]) -> str:
@@ -449,6 +490,10 @@ def _sampling_answer(sec: dict) -> str:
     parts = [f"{k} reaches 1% relMSE first in {len(v)} of {n} {'case' if n == 1 else 'cases'} "
              f"({times(v)})"
              for k, v in sorted(first.items(), key=lambda kv: -len(kv[1]))]
+    if tied_first:
+        parts.append(f"in {len(tied_first)} of {n} {'case' if n == 1 else 'cases'} no strategy "
+                     "is first outside the noise of the seeds' times ("
+                     + "; ".join(f"{b} tied with {_join(lv)}" for b, lv in tied_first) + ")")
     others = []
     for k, r in sorted(ratios.items(), key=lambda kv: min(kv[1])):
         text = f"{k} {min(r):.3g}x to {max(r):.3g}x" if len(r) > 1 else f"{k} {r[0]:.3g}x"
@@ -506,14 +551,16 @@ def _ranked_answer(sec: dict) -> str:
     sweep = groups[0]["sweep"]
     parts = []
     for x in xs:
-        at = sorted(((p["bias_sq"], p["empirical"]) for g in groups for p in g["pairs"]
-                     if p["x"] == x), key=lambda sn: sn[0]["value"])
-        (best, name), rest = at[0], at[1:]
-        tied = [f"{n} ({_iv(sq)})" for sq, n in rest if _compare(best, sq) == 0]
-        behind = [f"{n} ({_iv(sq)})" for sq, n in rest if _compare(best, sq) != 0]
+        at = sorted((p for g in groups for p in g["pairs"] if p["x"] == x),
+                    key=lambda p: p["bias_sq"]["value"])
+        first, rest = at[0], at[1:]
+        best, name = first["bias_sq"], first["empirical"]
+        cmp = {id(p): _compare(best, p["bias_sq"], _contrast(sec, first, p)) for p in rest}
+        tied = [f"{p['empirical']} ({_iv(p['bias_sq'])})" for p in rest if cmp[id(p)] == 0]
+        behind = [f"{p['empirical']} ({_iv(p['bias_sq'])})" for p in rest if cmp[id(p)] != 0]
         text = f"at {sweep} = {x:g} {name} comes closest ({_iv(best)})"
         if tied:
-            text += f", tied within the 95 % intervals with {_join(tied)}"
+            text += f", tied within the 95 % interval of their difference with {_join(tied)}"
         if behind:
             text += f", ahead of {_join(behind)}"
         parts.append(text)

@@ -4,10 +4,10 @@ A pair whose physical roughness is mapped from the empirical exponent (a
 :class:`~mi_local.study.spec.FittedAlpha`) is measured at every mapping:
 the model's own Walter mapping, the BRDF-space grid fit, the image-weighted
 BRDF fit and the image-space fit (a golden-section search on log alpha). Each
-gets the squared relative bias of :func:`~mi_local.study.convergence.bias_sq`:
-the products (e1 - r1)(e2 - r2) of the empirical converged halves e1, e2 and
-two independent physical renders r1, r2 at that alpha. Every mapping meets the
-same e1, e2, so the differences between mappings are paired.
+gets the squared relative bias of :mod:`mi_local.study.bias`: a U-statistic over
+the K empirical converged parts and K independent physical parts at that alpha,
+weighted by the pair's reference parts. Every mapping meets the same empirical
+parts and weights, so the differences between mappings are paired, part by part.
 
 Plain computation: the executor's fit unit passes a function that renders the
 physical side at an alpha (:func:`mi_local.study.execute.fit_unit`). The BRDF-space
@@ -23,7 +23,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from mi_local.study import brdf, convergence, scenes
+from mi_local.study import bias, brdf, convergence, scenes
 from mi_local.study.cache import make_key
 from mi_local.study.plan import Unit
 from mi_local.study.spec import Budget, Experiment, FittedAlpha, MappingFit, Setup
@@ -35,44 +35,76 @@ IMAGE_DIRECTION_SAMPLES = 16  # emitter samples per pixel of the image-weighted 
 MAPPING_KEYS = ("walter", "brdf_fit", "brdf_image", "image_fit")
 
 
-def compare(alphas: dict[str, float], terms_at: Callable[[float, int, bool], np.ndarray],
-            own_terms: np.ndarray, fit_spp: int, bias_spp: int, iters: int) -> dict:
+def compare(alphas: dict[str, float], render_at: Callable[[float, str], np.ndarray],
+            emp: np.ndarray, ref: np.ndarray, spp: int, iters: int) -> dict:
     """Search the image-space alpha and measure every mapping.
 
     ``alphas``: mapping name -> alpha (``brdf_fit`` among them: the pair's own alpha,
-    whose bias terms ``own_terms`` come from the pair's converged halves);
-    ``terms_at(alpha, spp, search)``: :func:`~mi_local.study.convergence.bias_terms` of
-    two independent physical renders at that alpha and spp (``search``: the search's
-    seeds; the measurements use others, so that the search's luck does not carry into
-    the image-space fit's measured bias). The search runs from the
-    smallest mapping / 2.5 to the largest x 2.5 at ``fit_spp``; every other mapping
-    is measured at ``bias_spp``. ``best`` is the lowest squared bias, ``tied`` the
-    mappings whose paired difference from it has a 95 % interval holding 0 (one
-    name: it wins outside the noise)."""
+    measured by the pair's own converged parts ``ref``); ``emp``: the empirical
+    converged parts; ``render_at(alpha, stream)``: the physical side at that alpha,
+    two renders of the ``search`` stream or K parts of the ``measure`` stream (other
+    seeds: the search's luck does not carry into the measured bias).
+
+    The search's objective is :func:`~mi_local.study.bias.cross_relmse` of its two
+    renders against the two halves of ``emp``, weighted by the reference's converged
+    image (no render it divides). The closed-form mappings are evaluated on it first;
+    the golden-section search brackets the best of them by 2.5x either way, and the
+    image-space fit is the best point evaluated, closed forms included, so it never
+    loses to them on the search's own renders. Each mapping's squared bias is then
+    measured over K parts with :mod:`mi_local.study.bias` (weighted by the reference's
+    parts, so every mapping has one estimand); ``best`` is the lowest, ``differences``
+    each other's paired difference from it (jackknifed over parts) and ``tied`` the
+    mappings whose difference is a tie (one name: it wins outside the noise)."""
     alphas = dict(alphas)
-    lo = math.log(min(alphas.values()) / 2.5)  # the bracket holds every mapping
-    hi = math.log(max(alphas.values()) * 2.5)
-    x, seen = convergence.golden_section(
-        lambda la: float(terms_at(math.exp(la), fit_spp, True).mean()), lo, hi, iters)
+    e_halves = bias.halves(emp)
+    weight = bias.mean_image(ref)
+    objective: dict[float, float] = {}
+
+    def f(log_alpha: float) -> float:
+        if log_alpha not in objective:
+            c1, c2 = render_at(math.exp(log_alpha), "search")
+            objective[log_alpha] = bias.cross_relmse(c1, c2, e_halves, weight)
+        return objective[log_alpha]
+
+    closed = {k: f(math.log(a)) for k, a in alphas.items()}
+    start = alphas[min(closed, key=closed.get)]
+    lo, hi = math.log(start / 2.5), math.log(start * 2.5)
+    convergence.golden_section(f, lo, hi, iters)
+    x = min(objective, key=objective.get)
     alphas["image_fit"] = math.exp(x)
-    terms = {k: own_terms if k == "brdf_fit" else terms_at(a, bias_spp, False)
-             for k, a in alphas.items()}
-    out: dict = {"bias_spp": bias_spp, "search_spp": fit_spp}
+    terms: dict[str, bias.Terms] = {}
+    measured: dict[float, bias.Terms] = {}
     for k, a in alphas.items():
-        sq = convergence.interval(float(terms[k].mean()), convergence.block_means(terms[k]))
+        if k == "brdf_fit":
+            terms[k] = bias.bias_terms(emp, ref)
+        else:  # a mapping at the same alpha as another is the same measurement
+            if a not in measured:
+                measured[a] = bias.bias_terms(emp, render_at(a, "measure"), ref)
+            terms[k] = measured[a]
+    same = {k for k, a in alphas.items() if k != "brdf_fit" and a == alphas["brdf_fit"]}
+    for k in same:  # the fit landed on the pair's own alpha: measure it by the pair's parts
+        terms[k] = terms["brdf_fit"]
+    out: dict = {"bias_spp": spp, "search_spp": spp}
+    for k, a in alphas.items():
+        sq = bias.equivalence(bias.estimate(terms[k]))
         out[k] = {"alpha": a, "bias": sq["value"], "bias_sq": sq}
     out["image_fit"].update({"bracket": [math.exp(lo), math.exp(hi)],
-                             "evaluations": len(seen)})
+                             "evaluations": len(objective),
+                             "search_objective": objective[x], "closed_forms": closed})
     best = min(alphas, key=lambda k: out[k]["bias"])
     out["best"] = best
-    out["differences"] = {k: convergence.paired_difference(terms[k], terms[best])
-                          for k in alphas if k != best}
+    out["differences"] = {k: _difference(terms[k], terms[best]) for k in alphas if k != best}
     out["tied"] = [best] + [k for k in MAPPING_KEYS
                             if k in out["differences"] and out["differences"][k]["low"] <= 0]
     if "brdf_image" in terms:  # do the two fits that see the image's directions agree?
-        out["image_vs_brdf_image"] = convergence.paired_difference(terms["image_fit"],
-                                                                   terms["brdf_image"])
+        out["image_vs_brdf_image"] = _difference(terms["image_fit"], terms["brdf_image"])
     return out
+
+
+def _difference(a: bias.Terms, b: bias.Terms) -> dict:
+    """A paired difference as results.json's :class:`~mi_local.study.results.Difference`."""
+    d = bias.difference(a, b)
+    return {k: d[k] for k in ("value", "low", "high", "se", "dof", "verdict")}
 
 
 def quartiles(x: np.ndarray) -> list[float]:

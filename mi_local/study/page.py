@@ -16,7 +16,7 @@ import math
 import re
 from collections.abc import Callable
 
-from mi_local.study.convergence import EQUIVALENCE_MARGIN
+from mi_local.study.bias import EQUIVALENCE_MARGIN
 from mi_local.study.findings import MAPPINGS, fmt_t
 
 #: the files of ``mi_local/study/assets`` a report folder gets
@@ -235,12 +235,14 @@ class Page:
         m0 = mapped[0]["mapping"]
         return (f"<p class='meta'>The physical roughness at each mapping: alpha / squared "
                 f"relative bias [95 %] against the empirical image, estimated as the "
-                f"pair's own from the empirical converged halves and two independent "
-                f"physical renders at that alpha ({m0['bias_spp']} spp each; at the "
-                f"BRDF-space grid fit the pair's converged halves, so it is the pair's "
-                f"squared bias). The image-space fit is a golden-section search on log "
-                f"alpha from the smallest mapping / 2.5 to the largest x 2.5 at "
-                f"{m0['search_spp']} spp. A mapping is the closest only when its paired "
+                f"pair's own from the empirical converged parts and as many independent "
+                f"physical parts at that alpha ({m0['bias_spp']} spp each; at the "
+                f"BRDF-space grid fit the pair's converged parts, so it is the pair's "
+                f"squared bias), all weighted by the pair's reference parts. The "
+                f"image-space fit is a golden-section search on log alpha over 2.5x either "
+                f"way of the best closed-form mapping on the search's own renders "
+                f"({m0['search_spp']} spp), and is the best point it evaluated, closed forms "
+                f"included. A mapping is the closest only when its paired "
                 f"difference from every other lies outside the 95 % interval; otherwise "
                 f"the last column lists the tie. The viewers, curves and tables above use "
                 f"the BRDF-space grid fit.</p>"
@@ -397,9 +399,14 @@ class Page:
                "<details class='more'><summary>How to read the numbers</summary><p>relMSE is "
                "pbrt's (x-r)^2/(r+0.01)^2, averaged over pixels and channels. The relMSE of the "
                "two models' converged images carries both images' noise; the <i>squared "
-               "bias</i> is estimated without it, as mean((e1 - r1)(e2 - r2) / (r + 0.01)^2) "
-               "over two independent halves of each converged image (e1, r1 with one seed, e2, "
-               "r2 with another), with a 95 % interval over 8 x 8 tiles of pixels. A pair "
+               "bias</i> is estimated without it: each converged image is rendered as K "
+               "independent parts (part i of both sides with one seed), and the squared bias is "
+               "the mean over parts i &lt; j of mean((e_i - r_i)(e_j - r_j) / (w_ij + 0.01)^2), "
+               "w_ij the mean of the reference's other parts (no render it divides). Its 95 % "
+               "interval is Monte Carlo noise only: the delete-one-part jackknife, Student's t "
+               "at K - 1 degrees of freedom (how the true bias varies across the image is not "
+               "uncertainty: the estimand is the mean over a fixed set of pixels). Being "
+               "unbiased, an estimate of a bias near 0 can lie below 0. A pair "
                "<i>agrees</i> when two one-sided tests at 5 % put it within the margin "
                f"{EQUIVALENCE_MARGIN:g} (a tenth of the 1 % relMSE target), <i>differs</i> "
                "when a one-sided test puts it above, and is <i>undecided</i> otherwise. "

@@ -8,9 +8,10 @@ pair keeps which of its reference's parameters was fitted: :class:`Fitted`), eac
 group's sweep axis (:class:`Sweep`), each setup's render keys and where its
 parameters go in the scene (:func:`traverse_keys`), and the render jobs:
 
-* **converged** images: two independent halves of ``ref_spp / 2`` spp per setup
-  (seeds :data:`CONVERGED_SEEDS`), one structure after the other, so each scene is
-  loaded and compiled once;
+* **converged** images: K = ``budget.parts`` independent parts of ``ref_spp / K`` spp
+  per setup (stream ``converged`` of :func:`seed_of`; part i of both sides of a pair
+  shares its seed), one structure after the other, so each scene is loaded and
+  compiled once;
 * **ladders**: per seed index k < the group's seed count, a progressive ladder of
   passes 1, 1, 2, 4, ... spp (:func:`ladder_seed`); a pair's two ladders at one k form
   a batch, timed in turn. A ladder's key names the converged images its rungs are
@@ -25,6 +26,7 @@ and reduces that same plan: nothing is resolved twice.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import types
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -35,13 +37,30 @@ from mi_local.study.cache import make_key
 from mi_local.study.spec import Budget, Experiment, FittedAlpha, Group, Pair, Setup
 from mi_local.versions import versions
 
-CONVERGED_SEEDS = (0, 1)  # each converged image: two independent halves of ref_spp / 2
-CONVERGED_SEED = CONVERGED_SEEDS[0]
+#: the run's independent random streams, one per use of random numbers: the converged
+#: parts, the timed ladders, the image-space search's renders and the mappings'
+#: measured renders (:func:`seed_of`)
+STREAMS = ("converged", "ladder", "search", "measure")
 
 
-def ladder_seed(k: int, index: int) -> int:
+def seed_of(run: int, stream: str, k: int = 0) -> int:
+    """The 32-bit seed of item ``k`` of ``stream`` in the run seeded ``run``
+    (``mi-local report --seed``): a hash, so that the streams and the runs draw
+    independent random numbers (a render's passes add :func:`pass_seed` offsets)."""
+    if stream not in STREAMS:
+        raise ValueError(f"unknown seed stream {stream!r} (one of {', '.join(STREAMS)})")
+    digest = hashlib.blake2s(f"{int(run)}/{stream}/{int(k)}".encode(), digest_size=4).digest()
+    return int.from_bytes(digest, "little")
+
+
+def part_seeds(budget: Budget) -> tuple[int, ...]:
+    """The seeds of a converged image's parts (the same on both sides of a pair)."""
+    return tuple(seed_of(budget.seed, "converged", i) for i in range(budget.parts))
+
+
+def ladder_seed(budget: Budget, k: int, index: int) -> int:
     """The seed of pass ``index`` of ladder ``k`` (distinct from the converged renders')."""
-    return pass_seed(1 + k, index)
+    return pass_seed(seed_of(budget.seed, "ladder", k), index)
 
 
 def variant() -> str:
@@ -64,14 +83,15 @@ def ladder_key(setup: Setup, budget: Budget, k: int, targets: Sequence[str]) -> 
     struct = scenes.structure(setup, budget.res)
     return make_key({"structure": struct, "variant": variant(), "versions": versions(),
                      "params": dict(setup.params), "passes": budget.passes(), "ladder": k,
+                     "seed": seed_of(budget.seed, "ladder", k),
                      "min_timing": budget.min_timing, "targets": sorted(targets)})
 
 
-def converged_keys(setup: Setup, budget: Budget) -> tuple[str, str]:
-    """The keys of a setup's two converged halves (seeds :data:`CONVERGED_SEEDS`); the
-    first names the converged image."""
-    return tuple(render_key(setup, budget, budget.half_spp(), seed)[0]  # type: ignore[return-value]
-                 for seed in CONVERGED_SEEDS)
+def converged_keys(setup: Setup, budget: Budget) -> tuple[str, ...]:
+    """The keys of a setup's converged parts (seeds :func:`part_seeds`); the first names
+    the converged image."""
+    return tuple(render_key(setup, budget, budget.part_spp(), seed)[0]
+                 for seed in part_seeds(budget))
 
 
 def traverse_keys(setup: Setup) -> tuple[tuple[str, str], ...]:
@@ -142,12 +162,12 @@ class SetupPlan:
     """A setup with numbers for its parameters and the keys of its renders."""
 
     setup: Setup
-    halves: tuple[str, str]  # its converged halves (the first names the image)
+    parts: tuple[str, ...]  # its converged parts (the first names the image)
     ladders: tuple[str, ...]  # its ladder per seed index
 
     @property
     def converged(self) -> str:
-        return self.halves[0]
+        return self.parts[0]
 
 
 @dataclass(frozen=True)
@@ -239,9 +259,9 @@ def make(exp: Experiment, budget: Budget, mapping: Mapping | None = None) -> Exp
         for _, pair in pairs:
             keys = []
             for setup in (pair.empirical, pair.reference):
-                for key, seed in zip(converged_keys(setup, b), CONVERGED_SEEDS, strict=True):
+                for key, seed in zip(converged_keys(setup, b), part_seeds(b), strict=True):
                     converged.setdefault(key, Job(key, setup, render_key(
-                        setup, b, b.half_spp(), seed)[1], b.half_spp(), seed, "converged",
+                        setup, b, b.part_spp(), seed)[1], b.part_spp(), seed, "converged",
                         exp.name, traverse=traverse_keys(setup)))
                 key = converged_keys(setup, b)[0]
                 targets.setdefault(key, {key})
@@ -256,14 +276,14 @@ def make(exp: Experiment, budget: Budget, mapping: Mapping | None = None) -> Exp
         for declared, pair in pairs:
             sides = []
             for setup in (pair.empirical, pair.reference):
-                halves = converged_keys(setup, b)
-                tk = tuple(sorted(targets[halves[0]]))
+                parts = converged_keys(setup, b)
+                tk = tuple(sorted(targets[parts[0]]))
                 keys = tuple(ladder_key(setup, b, k, tk) for k in range(seeds))
-                sides.append(SetupPlan(setup, halves, keys))
+                sides.append(SetupPlan(setup, parts, keys))
             for k in range(seeds):
                 for side in sides:
                     ladders.setdefault(side.ladders[k], Job(
-                        side.ladders[k], side.setup, converged[side.halves[0]].structure_key,
+                        side.ladders[k], side.setup, converged[side.parts[0]].structure_key,
                         b.ladder_max, k, "ladder", exp.name,
                         tuple(sorted(targets[side.converged])), batch,
                         traverse_keys(side.setup)))

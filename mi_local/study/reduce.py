@@ -1,8 +1,10 @@
 """Reduce: a plan's rendered outputs into an experiment's numbers and the arrays to draw.
 
-Plain computation, no rendering: metrics (:mod:`mi_local.metrics`), convergence and
-the squared bias (:mod:`mi_local.study.convergence`) per pair, the image-space fits'
-numbers as the executor made them, into the dataclasses of
+Plain computation, no rendering: metrics (:mod:`mi_local.metrics`), convergence
+(:mod:`mi_local.study.convergence`) and the squared bias with its Monte Carlo
+interval (:mod:`mi_local.study.bias`) per pair, the paired contrasts of pairs that
+share their reference (:func:`contrasts`), the image-space fits' numbers as the
+executor made them, into the dataclasses of
 :mod:`mi_local.study.results` (whose JSON is the section of results.json that
 :mod:`mi_local.study.figures` draws from; it adds the files' paths to a copy).
 
@@ -13,13 +15,14 @@ seeds gives the same pixels bit for bit.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from itertools import combinations
 
 import numpy as np
 
 from mi_local import metrics
-from mi_local.study import convergence, results
+from mi_local.study import bias, convergence, results
 from mi_local.study.plan import GroupPlan, PairPlan
 from mi_local.study.spec import Budget, Experiment
 
@@ -47,17 +50,14 @@ class Measured:
         return results.to_json(self.result)
 
 
-def mean_image(h1: np.ndarray, h2: np.ndarray) -> np.ndarray:
-    """A converged image: the mean of its two halves."""
-    return (0.5 * (h1.astype(np.float64) + h2)).astype(np.float32)
-
-
-def converged(halves: tuple[str, str], images: Mapping
-              ) -> tuple[np.ndarray, dict, tuple[np.ndarray, np.ndarray]]:
-    """(the converged image = the mean of its halves, meta, (half 1, half 2))."""
-    (h1, m1), (h2, m2) = (images[k] for k in halves)
-    meta = {**m1, "seconds": m1["seconds"] + m2["seconds"], "spp": m1["spp"] + m2["spp"]}
-    return mean_image(h1, h2), meta, (h1, h2)
+def converged(parts: tuple[str, ...], images: Mapping
+              ) -> tuple[np.ndarray, dict, np.ndarray]:
+    """(the converged image = the mean of its parts, meta, the parts stacked)."""
+    got = [images[k] for k in parts]
+    stack = np.stack([img for img, _ in got])
+    meta = {**got[0][1], "seconds": sum(m["seconds"] for _, m in got),
+            "spp": sum(m["spp"] for _, m in got)}
+    return bias.mean_image(stack), meta, stack
 
 
 def group(plan: GroupPlan, budget: Budget, images: Mapping, fits: Mapping[str, dict],
@@ -89,17 +89,17 @@ def pair(budget: Budget, pp: PairPlan, images: Mapping, unbiased: bool = False,
     ``timed_by``: record the host and worker that timed each seed's ladders."""
     b, pair = budget, pp.pair
     ekey, rkey = pp.empirical.converged, pp.reference.converged
-    emp, emp_meta, (e1, e2) = converged(pp.empirical.halves, images)
-    ref, ref_meta, (r1, r2) = converged(pp.reference.halves, images)
-    # e1, r1 share a seed, e2, r2 another: independent pairs, common random numbers
-    bias_sq = convergence.bias_sq(e1, r1, e2, r2, ref)
+    emp, emp_meta, e_parts = converged(pp.empirical.parts, images)
+    ref, ref_meta, r_parts = converged(pp.reference.parts, images)
+    # part i of both sides shares a seed (common random numbers), parts are independent
+    squared = bias.bias_sq(e_parts, r_parts)
     la = [images[k] for k in pp.empirical.ladders]
     lb = [images[k] for k in pp.reference.ladders]
     e_own = [m["relmse"][ekey] for _, m in la]
     e_phys = [m["relmse"][rkey] for _, m in la]
     e_ref = [m["relmse"][rkey] for _, m in lb]
     image_metrics = metrics.compare(emp, ref)
-    bias = image_metrics["relmse"]
+    relmse = image_metrics["relmse"]  # both images' noise in
     ladder = b.ladder()
     # the converged images' own noise: relMSE ~ 1/spp, scaled from the last ladder step
     noise = (np.mean([e[-1] for e in e_own]) + np.mean([e[-1] for e in e_ref])) \
@@ -109,11 +109,11 @@ def pair(budget: Budget, pp: PairPlan, images: Mapping, unbiased: bool = False,
               "max_repeats": max(r for _, m in (*la, *lb) for r in m["repeats"]),
               "reached": min(timed) >= b.min_timing}
     conv = convergence.analyse(ladder, [m["times"] for _, m in la], e_own, e_phys,
-                               [m["times"] for _, m in lb], e_ref, bias,
+                               [m["times"] for _, m in lb], e_ref, relmse,
                                float(noise), unbiased=unbiased, timing=timing,
                                pass_emp=[m["pass_seconds"] for _, m in la],
                                pass_ref=[m["pass_seconds"] for _, m in lb],
-                               bias_sq=bias_sq)
+                               bias_sq=squared)
     # equal time: the reference at the middle rung, the empirical rung nearest in time
     m = len(ladder) // 2
     t_budget = conv["time_ref"][m]
@@ -134,7 +134,9 @@ def pair(budget: Budget, pp: PairPlan, images: Mapping, unbiased: bool = False,
         params_reference=dict(pair.reference.params),
         metrics=results.build(results.Metrics, image_metrics, f"{pair.name}.metrics"),
         convergence=analysed,
-        bias_sq=results.build(results.BiasSq, bias_sq, f"{pair.name}.bias_sq"),
+        bias_sq=results.build(results.BiasSq, squared, f"{pair.name}.bias_sq"),
+        signed=results.build(results.Signed, bias.signed(e_parts, r_parts),
+                             f"{pair.name}.signed"),
         speed_ratio=analysed.speed_ratio,
         converged_seconds=results.ConvergedSeconds(emp_meta["seconds"], ref_meta["seconds"]),
         mean_empirical=float(np.mean(emp)), mean_reference=float(np.mean(ref)),
@@ -145,3 +147,29 @@ def pair(budget: Budget, pp: PairPlan, images: Mapping, unbiased: bool = False,
 def _where(meta: dict) -> results.Where:
     """Who timed a ladder (nulls: in-process, by an earlier run without a cluster)."""
     return results.Where(meta.get("host"), meta.get("worker"))
+
+
+def contrasts(plans: Sequence[GroupPlan], images: Mapping) -> list[results.Contrast]:
+    """Every two pairs of an experiment whose references are the same renders (the same
+    converged parts), with different empirical sides: the first's squared bias minus
+    the second's, paired part by part (:func:`mi_local.study.bias.difference`)."""
+    by_ref: dict[str, list[tuple[str, PairPlan]]] = {}
+    for gp in plans:
+        for pp in gp.pairs:
+            by_ref.setdefault(pp.reference.converged, []).append((gp.group.name, pp))
+    out = []
+    for shared in by_ref.values():
+        if len(shared) < 2:
+            continue
+        ref = np.stack([images[k][0] for k in shared[0][1].reference.parts])
+        terms = [bias.bias_terms(np.stack([images[k][0] for k in pp.empirical.parts]), ref)
+                 for _, pp in shared]
+        for (i, (ga, a)), (j, (gb, b)) in combinations(enumerate(shared), 2):
+            if a.empirical.converged == b.empirical.converged:
+                continue
+            d = bias.difference(terms[i], terms[j])
+            out.append(results.Contrast(ga, a.pair.name, gb, b.pair.name, results.build(
+                results.Difference, {k: d[k] for k in ("value", "low", "high", "se", "dof",
+                                                        "verdict")},
+                f"{a.pair.name} - {b.pair.name}")))
+    return out

@@ -24,12 +24,13 @@ from mi_local.study import page, results, viewer
 from mi_local.study.figures import colorbar_png
 from mi_local.study.findings import answer, finding, summary_rows
 from mi_local.study.page import fmt_g as _g
+from mi_local.study.spec import Budget
 from mi_local.versions import versions
 
 # --------------------------------------------------------------------- I/O
 
 
-def header_info(budget_name: str) -> dict:
+def header_info(budget: Budget) -> dict:
     import drjit as dr
     import mitsuba as mi
 
@@ -44,7 +45,7 @@ def header_info(budget_name: str) -> dict:
     return {**versions(), "variant": mi.variant(), "cpu": cpu,
             "cores": os.cpu_count(), "threads": dr.thread_count(), "python":
             platform.python_version(), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
-            "budget": budget_name}
+            "budget": budget.name, "seed": budget.seed, "parts": budget.parts}
 
 
 def findings_markdown(summary: list[dict], header: dict, sections: list[dict] = ()) -> str:

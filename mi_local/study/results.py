@@ -83,6 +83,10 @@ class Header:
     date: str
     budget: str
     """tiny, quick or full"""
+    seed: int
+    """the run's seed (mi-local report --seed): every render's seed derives from it"""
+    parts: int
+    """independent parts of each converged image (the squared biases' jackknife units)"""
     wall_seconds: float
     cache: CacheInfo
     cluster: Cluster | None = absent()
@@ -94,16 +98,34 @@ class Header:
 
 @dataclass
 class BiasSq:
-    """The squared relative bias without the images' noise (independent renders on both
-    sides), its 95 % interval and the equivalence verdict."""
+    """The squared relative bias without the images' noise (a U-statistic over the
+    converged images' independent parts, mi_local.study.bias), its 95 % interval of Monte
+    Carlo noise (the delete-one-part jackknife) and the equivalence verdict."""
+
+    value: float
+    """unbiased, so it can lie below 0 where the bias is about 0"""
+    low: float
+    high: float
+    se: float
+    """the jackknife's standard error: Monte Carlo noise only"""
+    dof: float
+    """degrees of freedom of the interval (parts - 1)"""
+    verdict: Literal["agrees", "differs", "undecided"]
+    margin: float
+    """the equivalence margin"""
+
+
+@dataclass
+class Signed:
+    """The signed mean relative difference mean((e - r) / (w + eps)): which side is
+    brighter, with its 95 % interval of Monte Carlo noise (jackknife over parts)."""
 
     value: float
     low: float
     high: float
     se: float
-    verdict: Literal["agrees", "differs", "undecided"]
-    margin: float
-    """the equivalence margin"""
+    dof: float
+    verdict: Literal["empirical brighter", "physical brighter", "tie"]
 
 
 @dataclass
@@ -120,12 +142,17 @@ class Interval:
 
 @dataclass
 class Difference:
-    """A paired difference with its 95 % interval."""
+    """A difference of two squared biases with its 95 % interval of Monte Carlo noise:
+    paired part by part where both share renders, else of independent estimates
+    (Welch's degrees of freedom)."""
 
     value: float
     low: float
     high: float
     se: float
+    dof: float
+    verdict: Literal["lower", "higher", "tie"]
+    """is the first below the second outside the noise?"""
 
 
 @dataclass
@@ -262,7 +289,12 @@ class Convergence:
     """where the variance meets the bias"""
     time_to_target: float
     """seconds to a relMSE of 1 % against the physical converged image: the spp where the
-    relMSE-against-spp fit meets it, costed by the cost model"""
+    relMSE-against-spp fit meets it, costed by the cost model; null where never, or
+    beyond 100x the ladder's longest render (convergence.EXTRAPOLATION_LIMIT)"""
+    time_to_target_seeds: list[float | None]
+    """the same from each seed's ladder alone"""
+    time_to_target_95: list[float] | None
+    """95 % interval of time_to_target from the seeds' spread (Student's t on log time)"""
     time_to_target_extrapolated: bool
     time_to_target_ref: float
     """the same for the physical side"""
@@ -276,7 +308,7 @@ class Convergence:
 
 @dataclass
 class ConvergedSeconds:
-    """The two halves of each converged image, summed, timed once: informative only."""
+    """The parts of each converged image, summed, timed once: informative only."""
 
     empirical: float
     reference: float
@@ -312,8 +344,12 @@ class ImageFit(AlphaBias):
     """The image-space fit (a golden-section search on log alpha)."""
 
     bracket: list[float]
-    """the searched range of alpha"""
+    """the searched range of alpha (2.5x either way of the best closed-form mapping)"""
     evaluations: int
+    search_objective: float
+    """the search's own estimate of the squared bias at the fit (its two renders)"""
+    closed_forms: dict[str, float]
+    """the same at each closed-form mapping, where the search starts (the fit is never above)"""
 
 
 @dataclass
@@ -364,6 +400,8 @@ class PairResult:
     convergence: Convergence
     bias_sq: BiasSq
     """the unbiased squared relative bias between the converged images"""
+    signed: Signed
+    """which side is brighter"""
     speed_ratio: Interval
     """empirical / physical time at equal spp"""
     converged_seconds: ConvergedSeconds
@@ -521,6 +559,18 @@ class TableResult:
 
 
 @dataclass
+class Contrast:
+    """Two pairs measured against the same reference renders: the first's squared bias
+    minus the second's, paired part by part (which model is closer, outside the noise)."""
+
+    group_a: str
+    pair_a: str
+    group_b: str
+    pair_b: str
+    difference: Difference
+
+
+@dataclass
 class ExperimentResult:
     """One experiment's section."""
 
@@ -542,6 +592,8 @@ class ExperimentResult:
     mapping: MappingFit | None = absent()
     answer: str | None = absent()
     """plain sentences from the numbers (mi_local.study.findings)"""
+    contrasts: list[Contrast] | None = absent()
+    """every two pairs of the experiment that share their reference's renders"""
 
 
 @dataclass

@@ -9,7 +9,7 @@ three stages, each in its own module:
   :class:`~mi_local.study.plan.ExperimentPlan` (:meth:`Runner.plan`; its
   exponent -> alpha fit is an executor unit too);
 * **execute** (:mod:`mi_local.study.execute`): every render unit of the plan
-  (converged halves, timed ladders, the image-space fits, the tables' renders)
+  (converged parts, timed ladders, the image-space fits, the tables' renders)
   through one executor, in this process or on Dask
   (:class:`mi_local.study.distributed.DaskExecutor`), with one cache;
 * **reduce** (:mod:`mi_local.study.reduce`): the outputs into a
@@ -173,7 +173,8 @@ class Runner:
                                    if (t := ex.compile_time(j.structure_key, True))},
             renders=len(plan.jobs), wall_seconds=time.perf_counter() - t_start,
             mapping=(results.build(results.MappingFit, dict(plan.mapping), f"{exp.name}.mapping")
-                     if plan.mapping is not None else None))
+                     if plan.mapping is not None else None),
+            contrasts=reduce.contrasts(plan.groups, images) or None)
         measured = Measured(exp, b, result, converged, equal_time, slices, table_images)
         ex.release(k for u in todo for k in u.outputs)
         return measured

@@ -36,6 +36,12 @@ class Budget:
     #: 64) renders 4 passes per seed instead of 7, at small images where a pass costs
     #: about its fixed per-render overhead (tracing the integrator and plugins)
     rung: int = 2
+    #: independent parts of each converged image (ref_spp in all): the squared bias is a
+    #: U-statistic over them and its interval their jackknife's (K - 1 degrees of freedom)
+    parts: int = 8
+    #: the run's seed (``mi-local report --seed N``): every render's seed derives from it
+    #: (:func:`mi_local.study.plan.seed_of`), so another seed is an independent replicate
+    seed: int = 0
 
     def ladder(self) -> list[int]:
         """The rungs' spp: 1, rung, rung^2, ..., ladder_max."""
@@ -45,9 +51,12 @@ class Budget:
                              f"of its rung {self.rung}")
         return [self.rung**k for k in range(n + 1)]
 
-    def half_spp(self) -> int:
-        """spp of each of a converged image's two independent halves (ref_spp in all)."""
-        return max(1, self.ref_spp // 2)
+    def part_spp(self) -> int:
+        """spp of each of a converged image's independent parts (ref_spp in all)."""
+        if self.ref_spp % self.parts:
+            raise ValueError(f"budget {self.name}: ref_spp {self.ref_spp} is not a multiple of "
+                             f"its {self.parts} parts")
+        return self.ref_spp // self.parts
 
     def passes(self) -> list[int]:
         """The progressive passes 1, 1, 2, 4, ...: after pass i the image holds ladder()[i] spp."""
@@ -56,13 +65,14 @@ class Budget:
 
 
 BUDGETS: dict[str, Budget] = {
-    "tiny": Budget("tiny", 24, 64, 16, (24, 8, 8), 48, 1 << 12, seeds=3),
-    # quick: converged images of 256 spp (two halves of 128), 4x the top rung's
+    "tiny": Budget("tiny", 24, 64, 16, (24, 8, 8), 48, 1 << 12, seeds=3, parts=4),
+    # quick: converged images of 256 spp (8 parts of 32), 4x the top rung's
     "quick": Budget("quick", 64, 256, 64, (48, 16, 16), 96, 1 << 16, seeds=3, rung=4),
     # full: 6 seeds of a ladder to 128 spp. The converged images hold 4x the top rung's
-    # samples: their noise no longer enters the squared bias (two independent halves),
-    # only its interval (1024 spp, 8 seeds and a sixth exponent in phong_vs_microfacet
-    # took the full report to 32.6 min cold, measured; its budget is 25)
+    # samples (8 parts of 64): their noise does not enter the squared bias (a U-statistic
+    # over independent parts), only its interval (1024 spp, 8 seeds and a sixth exponent
+    # in phong_vs_microfacet took the full report to 32.6 min cold, measured; its budget
+    # is 25)
     "full": Budget("full", 128, 512, 128, (90, 45, 45), 160, 1 << 18, full=True, seeds=6),
 }
 
