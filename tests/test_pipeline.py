@@ -66,7 +66,7 @@ def test_an_experiment_is_resolved_and_planned_once_into_an_immutable_plan(tmp_p
         assert len(pp.empirical.ladders) == b.seeds
     assert {j.traverse for j in made.jobs} == {(("exponent", "material.exponent"),),
                                                (("alpha", "material.alpha"),)}
-    assert len(made.jobs) == len({j.key for j in made.jobs}) == 2 * 2 * 2 + 2 * 2 * b.seeds
+    assert len(made.jobs) == len({j.key for j in made.jobs}) == 2 * 2 * b.parts + 2 * 2 * b.seeds
     with pytest.raises(dataclasses.FrozenInstanceError):
         made.jobs[0].spp = 1  # type: ignore[misc]
     with pytest.raises(TypeError):

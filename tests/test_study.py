@@ -146,9 +146,11 @@ def test_every_mapped_pair_has_every_mapping(tiny_report):
         keys = [k for k in ("walter", "brdf_fit", "brdf_image", "image_fit") if k in m]
         assert ("brdf_image" in m) == (m["model"] != "glossydielectric")
         lo, hi = m["image_fit"]["bracket"]
-        assert lo <= min(m[k]["alpha"] for k in keys if k != "image_fit") / 2.4
-        assert hi >= max(m[k]["alpha"] for k in keys if k != "image_fit") * 2.4
-        assert lo <= m["image_fit"]["alpha"] <= hi
+        closed = m["image_fit"]["closed_forms"]  # the search's objective at each closed form
+        start = m[min(closed, key=closed.get)]["alpha"]
+        assert (lo, hi) == pytest.approx((start / 2.5, start * 2.5))
+        assert lo <= m["image_fit"]["alpha"] <= hi or m["image_fit"]["alpha"] == start
+        assert m["image_fit"]["search_objective"] <= min(closed.values())
         assert m[m["best"]]["bias"] == min(m[k]["bias"] for k in keys)
         assert m["tied"][0] == m["best"] and set(m["tied"]) <= set(keys)
         # at the BRDF-space fit the mapping's squared bias is the pair's own, exactly
@@ -459,6 +461,7 @@ def test_budget_passes_build_the_ladder():
 
 
 def test_golden_section_and_cross_relmse():
+    from mi_local.study import bias
     from mi_local.study import convergence as cv
 
     x, seen = cv.golden_section(lambda v: (v - 0.3) ** 2, -2.0, 2.0, 20)
@@ -467,11 +470,13 @@ def test_golden_section_and_cross_relmse():
     target = np.full((64, 64, 3), 0.5)
     truth = target * 1.1  # relMSE(truth, target) = (0.05 / 0.51)^2
     a, b = (truth + rng.normal(0, 0.1, truth.shape) for _ in range(2))
-    est = cv.cross_relmse(a, b, target)
-    assert est == pytest.approx((0.05 / 0.51) ** 2, rel=0.15)
-    assert ((a - target) ** 2 / 0.51**2).mean() > 3 * est  # the plain relMSE sees the noise
+    t1, t2 = (target + rng.normal(0, 0.1, truth.shape) for _ in range(2))
+    est = bias.cross_relmse(a, b, (t1, t2), target)
+    assert est == pytest.approx((0.05 / 0.51) ** 2, rel=0.2)
+    assert ((a - t1) ** 2 / 0.51**2).mean() > 3 * est  # the plain relMSE sees the noise
     weight = np.full_like(target, 1.0)  # relative to another fixed image
-    assert cv.cross_relmse(a, b, target, weight) == pytest.approx((0.05 / 1.01) ** 2, rel=0.15)
+    assert bias.cross_relmse(a, b, (t1, t2), weight) == pytest.approx((0.05 / 1.01) ** 2,
+                                                                        rel=0.2)
 
 
 def test_ladders_are_bit_reproducible(tmp_path):
@@ -526,7 +531,9 @@ def test_summary_time_to_target_rule():
         return {"name": "g", "title": "g", "sweep": "p", "overlay": overlay,
                 "pairs": [{"x": float(i), "name": f"p{i}", "empirical": f"e{i}",
                            "convergence": {"bias": 0.001, "bias_significant": True,
-                                           "time_to_target": t, "time_stops_improving": 0.5}}
+                                           "time_to_target": t, "time_stops_improving": 0.5,
+                                           "time_to_target_seeds": [t * 0.97, t, t * 1.03]
+                                           if t else [None] * 3}}
                           for i, t in enumerate(times)]}
 
     sections = [{"name": "s", "groups": [group(False, [0.2, 9.0]), group(True, [0.2, 9.0]),
@@ -542,8 +549,15 @@ def test_summary_time_to_target_rule():
         pair["reference"] = "e0"
         pair["convergence"]["equal_time"] = [{"winner": "tie" if i == 1 else "physical"}]
     (row,) = summary_rows([{"name": "s", "groups": [tie]}])
-    assert row["finding"] == ("e0 reaches 1% relMSE first (200 ms); e1 1.05x its time (a tie "
-                              "with e0 at every equal time); e2 2.50x its time")
+    # e1's 5 % lag is inside the seeds' 3 % timing spread: no first place between them
+    assert row["finding"] == ("e0 is fastest to 1% relMSE (200 ms), tied within the seeds' "
+                              "timing noise with e1; e1 1.05x its time (a tie with e0 at every "
+                              "equal time); e2 2.50x its time")
+    for pair in tie["pairs"][1:]:  # a clear lead: e1 at 2x, with the same spread
+        pair["convergence"]["time_to_target_seeds"] = [
+            t * 2 for t in pair["convergence"]["time_to_target_seeds"]]
+    (row,) = summary_rows([{"name": "s", "groups": [tie]}])
+    assert row["finding"].startswith("e0 reaches 1% relMSE first (200 ms)")
 
 
 def test_scene_editor_replaces_and_updates():

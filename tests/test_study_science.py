@@ -10,7 +10,7 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from mi_local.study import bias, brdf, convergence, findings, mapping
+from mi_local.study import bias, brdf, findings, mapping
 
 
 def _lobe(model: str, p: float, norm: str = "energy"):
