@@ -13,10 +13,25 @@ direction pairs this scene's image sees, and an image-space fit are measured
 beside it, so the gap left is the lobe's shape, not a poor mapping. The
 sweep sets ``exponent`` and ``alpha`` in place on loaded scenes: one kernel
 per model, no recompilation along the sweep. The quick report sweeps the
-conductor with Beckmann only; the full report all four references.
+conductor with Beckmann only; the full report all four references. Walter's
+mapping is Beckmann's: a GGX pair's "own Walter mapping" reuses the Beckmann
+alpha as GGX's alpha (a convention; the same peak curvature needs sqrt(2)
+times it, ``lobes.GGX_PER_BECKMANN_ALPHA``).
+
+The image metric mixes two things, so two tables take them apart in BRDF
+space, per incidence angle: the lobe's shape (the total-variation distance
+between the lobes each divided by its own albedo) and its energy (the
+directional albedo against the reference's). The microfacet reference is
+itself a half-vector model, so the shape test is partly circular; Ngan,
+Durand & Matusik's (2005) result is about measured BRDFs, which a measured
+reference (Mitsuba's ``measured`` plugin, an RGL ``.bsdf`` file, passed to
+``study.brdf.lobe_measures`` as the reference) would test; none is available
+here.
 """
 
 from __future__ import annotations
+
+import functools
 
 from mi_local.study.cli import experiment_main
 from mi_local.study.spec import (
@@ -96,6 +111,116 @@ def normalization_albedo(budget: Budget):
             {"rows": numbers})
 
 
+#: the lobe shape and energy tables: exponents and incidences (BRDF space, no renders)
+LOBE_PS = (10.0, 100.0, 1000.0)
+LOBE_THETAS = (0.0, 30.0, 45.0, 60.0, 75.0)
+#: the microfacet references of the shape table: (label, distribution, alpha scale);
+#: "ggx" at Walter's Beckmann alpha is the pairs' convention, "ggx x sqrt 2" the lobe of
+#: the same peak curvature (mi_local.lobes.GGX_PER_BECKMANN_ALPHA)
+LOBE_REFERENCES = (("beckmann", "beckmann", 1.0), ("ggx", "ggx", 1.0),
+                   ("ggx x sqrt 2", "ggx", None))
+
+
+@functools.cache
+def lobe_numbers() -> tuple[dict, ...]:
+    """Shape and energy of the energy-normalized lobes (k_s = 1) against the F = 1
+    roughconductor at each model's own Walter alpha, per p and incidence
+    (:func:`mi_local.study.brdf.lobe_measures`): one row per (model, p, theta_i).
+    Computed once for both tables; each plugin is loaded once and changed in place."""
+    import mitsuba as mi
+
+    from mi_local import lobes
+    from mi_local.study import brdf
+
+    refs = [mi.load_dict(brdf.microfacet_dict(dist, 0.1)) for _, dist, _ in LOBE_REFERENCES]
+    rows = []
+    for model in MODELS:
+        emp = mi.load_dict(brdf.empirical_dict(model, LOBE_PS[0]))
+        closed = brdf.plugin_class(model).lobe_albedo
+        for p in LOBE_PS:
+            brdf.set_param(emp, "exponent", p)
+            alpha = float(brdf.walter_alpha(model, p))
+            for ref, (_, _, scale) in zip(refs, LOBE_REFERENCES, strict=True):
+                brdf.set_param(ref, "alpha", alpha * (lobes.GGX_PER_BECKMANN_ALPHA
+                                                      if scale is None else scale))
+            for m in brdf.lobe_measures(emp, refs, LOBE_THETAS):
+                rows.append({"model": model, "p": p, "theta": m["theta"], "alpha": alpha,
+                             "albedo": m["albedo"],
+                             "closed_form_albedo": float(closed(p, m["theta"])),
+                             "tv": {k: v for (k, _, _), v in zip(LOBE_REFERENCES, m["tv"],
+                                                                 strict=True)},
+                             "reference_albedo": {k: v for (k, _, _), v in zip(
+                                 LOBE_REFERENCES, m["reference_albedo"], strict=True)}})
+    return tuple(rows)
+
+
+def _series(rows, value, ylabel: str, title: str) -> dict:
+    """A plot of ``value(row)`` against theta_i, one line per (model, p)."""
+    series = []
+    for model in MODELS:
+        for p in LOBE_PS:
+            at = [r for r in rows if r["model"] == model and r["p"] == p]
+            series.append({"label": f"{model} p={p:g}", "x": [r["theta"] for r in at],
+                           "y": [value(r) for r in at],
+                           "style": "-o" if model == "blinnphong" else "--s"})
+    return {"title": title, "x_label": "theta_i [deg]", "y_label": ylabel, "series": series}
+
+
+def lobe_shape(budget: Budget):
+    """Total-variation distance (0..2) between albedo-normalised lobes: Phong's and
+    Blinn-Phong's against the microfacet lobe at each one's own Walter alpha."""
+    rows = lobe_numbers()
+    labels = [label for label, _, _ in LOBE_REFERENCES]
+    cells = [[r["model"], f"{r['p']:g}", f"{r['theta']:g}", f"{r['alpha']:.4g}",
+              *(f"{r['tv'][k]:.3f}" for k in labels)] for r in rows]
+    numbers = {"rows": list(rows), "plot": _series(
+        rows, lambda r: r["tv"]["beckmann"], "TV distance to Beckmann (0 = same shape, 2 = "
+        "disjoint)", "Lobe shape: albedo-normalised lobes against Beckmann at the own Walter "
+        "alpha")}
+    return (["model", "p", "theta_i [deg]", "Walter alpha (Beckmann)",
+             *(f"TV vs {k}" for k in labels)], cells, numbers)
+
+
+def lobe_energy(budget: Budget):
+    """Directional albedo (k_s = 1) per incidence: the empirical lobe by quadrature and
+    in closed form, beside the microfacet reference's."""
+    rows = lobe_numbers()
+    cells = [[r["model"], f"{r['p']:g}", f"{r['theta']:g}", f"{r['albedo']:.4f}",
+              f"{r['closed_form_albedo']:.4f}", f"{r['reference_albedo']['beckmann']:.4f}",
+              f"{r['reference_albedo']['ggx']:.4f}",
+              f"{r['albedo'] / r['reference_albedo']['beckmann']:.3f}"] for r in rows]
+    numbers = {"rows": list(rows), "plot": _series(
+        rows, lambda r: r["albedo"] / r["reference_albedo"]["beckmann"],
+        "albedo / Beckmann reference's albedo", "Lobe energy: directional albedo against the "
+        "microfacet reference's")}
+    return (["model", "p", "theta_i [deg]", "albedo (quadrature)",
+             "albedo (closed form, before the horizon's cut)", "Beckmann reference's albedo",
+             "GGX reference's albedo", "albedo ratio to Beckmann's"], cells, numbers)
+
+
+SHAPE_NOTE = (
+    "TV = integral |f cos_o / A - f_ref cos_o / A_ref| d(omega_o), each lobe divided by its "
+    "own albedo A, so that energy does not enter: 0 for one shape, 2 for lobes with no "
+    "overlap; quadrature of the plugins' eval around the mirror direction "
+    "(study.brdf.lobe_measures, converged to 1e-4). The reference is Walter's Beckmann alpha "
+    "of each model (sqrt(2/(p+2)) for Blinn-Phong, sqrt(2/(4p+2)) for Phong). The pairs' GGX "
+    "convention reuses that alpha ('ggx'); a GGX of the same peak curvature has sqrt(2) "
+    "times it ('ggx x sqrt 2'). Caveat: the microfacet reference is itself a half-vector "
+    "model (D of theta_h), so a half-vector lobe is built to match its shape and the test "
+    "is partly circular. Ngan, Durand & Matusik (2005) found half-vector lobes closer to "
+    "measured (MERL) BRDFs; that is a statement about real materials that this table "
+    "cannot test. It can be: study.brdf.lobe_measures takes any loaded BSDF as the "
+    "reference, and Mitsuba's measured plugin ({'type': 'measured', 'filename': X.bsdf}, an "
+    "RGL file) is one; no measured file is available here, so none is used.")
+ENERGY_NOTE = (
+    "Albedo = integral of f cos_o over the hemisphere, by the same quadrature. The "
+    "energy-normalized lobes reflect 1 at normal incidence (Blinn-Phong's (p+8)/(8 pi) a "
+    "little more) and then fall: Phong's as cos theta_i, Blinn-Phong's as the closed form, "
+    "while the F = 1 microfacet lobe keeps about 1 (its shadowing-masking takes a little at "
+    "grazing angles for broad lobes). This is energy, not shape: it darkens the empirical "
+    "image at oblique incidence whatever the lobe's shape.")
+
+
 def spec(budget: Budget) -> Experiment:
     groups = []
     for model in MODELS:
@@ -124,10 +249,11 @@ def spec(budget: Budget) -> Experiment:
     return Experiment(
         name="phong_vs_microfacet",
         title="Phong and Blinn-Phong against microfacet BRDFs",
-        question=("Do half-vector lobes (Blinn-Phong) match microfacet models better than "
-                  "mirror-direction lobes (Phong) at their own mapped roughness (Ngan, "
-                  "Durand & Matusik 2005), and what separates the classic normalizations "
-                  "from them?"),
+        question=("Which is closer to a microfacet model (F = 1 roughconductor, Beckmann; "
+                  "GGX in the full report) at each model's own Walter roughness, the "
+                  "half-vector lobe (Blinn-Phong) or the mirror-direction lobe (Phong): in "
+                  "lobe shape, in energy (directional albedo) and in the rendered image, per "
+                  "incidence angle; and what separates the classic normalizations from them?"),
         groups=groups,
         brdf=[BRDFPlots("lobes", "BRDF space: energy-normalized lobes (k_s = 1) at p = 100 "
                         "against F = 1 roughconductor with each model's own Walter alpha", panels)],
@@ -138,11 +264,18 @@ def spec(budget: Budget) -> Experiment:
                           "7.5 % near p = 8.8; Giesen's exact factor (normalization=exact) and "
                           "Phong's (p+2)/(2 pi) give exactly 1 there. Every normalization is exact "
                           "at normal incidence only: at oblique incidence the albedo falls as "
-                          "cos theta_i for Phong (its lobe keeps its shape around the mirror "
-                          "direction, where cos theta_o ~ cos theta_i) and about as "
-                          "cos^2 theta_i for Blinn-Phong (the half-vector lobe also shrinks "
-                          "in solid angle by 4 h.wi); at p = 1000 and 80 deg almost nothing "
-                          "lies under the horizon."))],
+                          "cos theta_i for Phong (exactly, up to the horizon's cut: "
+                          "Phong.lobe_albedo) and as N 8 pi (p cos^2 theta_i + 2 sin^2 "
+                          "theta_i) / ((p+2)(p+4)) for Blinn-Phong (BlinnPhong.lobe_albedo; "
+                          "cos^2 theta_i only as p -> inf: at p = 100 and 80 deg it is 0.050, "
+                          "cos^2 0.030).")),
+                Table("lobe_shape", "Lobe shape per incidence: total-variation distance "
+                      "between albedo-normalised lobes (k_s = 1, energy normalization) and "
+                      "the F = 1 microfacet lobe at each model's own Walter alpha",
+                      lobe_shape, note=SHAPE_NOTE),
+                Table("lobe_energy", "Lobe energy per incidence: directional albedo (k_s = 1, "
+                      "energy normalization) against the microfacet reference's",
+                      lobe_energy, note=ENERGY_NOTE)],
     )
 
 

@@ -244,3 +244,12 @@ def walter_alpha(q):
     import numpy as np
 
     return np.sqrt(2.0 / (np.asarray(q, dtype=float) + 2.0))
+
+
+#: The GGX alpha of the lobe as wide at its peak as Beckmann's of alpha 1, by curvature:
+#: ln D = -tan^2/alpha^2 - 4 ln cos (Beckmann) and -2 ln(1 + tan^2/alpha^2) - 4 ln cos
+#: + const (GGX) agree to second order in tan(theta_h) at alpha_GGX = sqrt(2) alpha_B. The
+#: tails differ however matched (GGX's fall as tan^-4). The study's "own Walter mapping"
+#: of a GGX pair does not apply it: it reuses Walter's Beckmann alpha as GGX's alpha, the
+#: convention its docs state (the phong_vs_microfacet lobe-shape table measures both).
+GGX_PER_BECKMANN_ALPHA = 2.0**0.5

@@ -62,9 +62,12 @@ direction v_inf (``viewer="infinite"``); cos_h = max(0, h.z).
 Every normalization is exact (or nearly) at normal incidence only: at
 oblique incidence the wo lobe of a fixed half-vector lobe covers the solid
 angle 4 (wi.h) ~ 4 cos(theta_i) times its h lobe's and is weighted by
-cos_o ~ cos(theta_i), so the albedo falls about as cos^2(theta_i) (p = 1000,
-``exact``, 80 deg: 0.0321; cos^2 80 deg = 0.0302), not because the lobe
-crosses the horizon. Roughness mapping (``BlinnPhong.walter_alpha``): Walter
+cos_o ~ cos(theta_i), so the albedo falls as cos^2(theta_i) only as p -> inf.
+In closed form (``BlinnPhong.lobe_albedo``, derived there) it is
+N 8 pi (p cos^2(theta_i) + 2 sin^2(theta_i)) / ((p + 2)(p + 4)) up to the
+horizon's cut: for ``exact`` about cos^2(theta_i) + 2 sin^2(theta_i) / p
+(p = 100, 80 deg: 0.0495 by quadrature, the form 0.0496, cos^2 0.0302, 39 %
+low; p = 1000, 80 deg: 0.0321). Roughness mapping (``BlinnPhong.walter_alpha``): Walter
 et al. 2007's alpha = sqrt(2 / (p + 2)) itself, a half-vector lobe.
 
 Sampling draws h from the normalized cos^p(theta_h) density and reflects the
@@ -86,6 +89,7 @@ import math
 
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
 from mi_local import lobes
 from mi_local.bsdfs._glossy import GlossyReflectionModel, glossy_params
@@ -134,6 +138,29 @@ class BlinnPhong(GlossyReflectionModel):
         super().__init__(props)
         view = _read_view(self.NAME, props)
         self.m_view_direction = view if self.m_viewer == "infinite" else None
+
+    @classmethod
+    def lobe_albedo(cls, p, theta_i_deg, normalization: str = "energy") -> np.ndarray:
+        """The lobe's directional albedo (k_s = 1) in closed form, up to the horizon's cut:
+        N(p) 8 pi (p cos^2(theta_i) + 2 sin^2(theta_i)) / ((p + 2)(p + 4)), N the
+        normalization's factor; ``exact``: (p cos^2 + 2 sin^2) / (p + 2^(-p/2)), about
+        cos^2(theta_i) + 2 sin^2(theta_i) / p. Derived in h: d(omega_o) = 4 (wi.h)
+        d(omega_h) and cos_o = 2 (wi.h) cos(theta_h) - cos(theta_i); over the azimuth of h
+        the mean of wi.h is cos_i cos_h and of (wi.h)^2 sin_i^2 sin_h^2 / 2 + cos_i^2
+        cos_h^2, which leaves integrals of powers of cos_h. The horizon (cos_o < 0) cuts
+        the 2^(-p/2) of normal incidence and, at grazing incidence, two parts of opposite
+        sign that nearly cancel: against quadrature 0.2 % at p = 100, 80 deg (0.05045 for
+        0.05034, where cos^2 gives 0.0302), 0.5 % at p = 1000, 85 deg, but 11 % at p = 100,
+        85 deg and 27 % at p = 10, 80 deg (tests/test_lobe_facts.py)."""
+        if normalization not in ("energy", "exact"):
+            raise ValueError(f"blinnphong: no closed-form albedo for normalization "
+                             f"{normalization!r}")
+        p = float(p)
+        norm = (lobes.blinn_phong_exact_norm(p) if normalization == "exact"
+                else (p + cls.ENERGY_A) / (cls.ENERGY_B * math.pi))
+        t = np.radians(np.asarray(theta_i_deg, dtype=float))
+        return norm * 8.0 * math.pi * (p * np.cos(t) ** 2 + 2.0 * np.sin(t) ** 2) / (
+            (p + 2.0) * (p + 4.0))
 
     def _lobe_norm(self, p):
         if self.m_normalization == "exact":

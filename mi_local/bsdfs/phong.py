@@ -75,6 +75,8 @@ stays exact up to p ~ 1e12 (see :mod:`mi_local.lobes`). One-sided.
 
 from __future__ import annotations
 
+import numpy as np
+
 from mi_local import lobes
 from mi_local.bsdfs._glossy import GlossyReflectionModel
 
@@ -87,6 +89,21 @@ class Phong(GlossyReflectionModel):
     #: at normal incidence the angle to the mirror direction is twice theta_h:
     #: cos^p(2 theta_h) ~ cos^(4p)(theta_h) (Fisher & Woo 1994)
     HALF_VECTOR_SCALE = 4.0
+
+    @classmethod
+    def lobe_albedo(cls, p, theta_i_deg, normalization: str = "energy") -> np.ndarray:
+        """The energy-normalized lobe's directional albedo (k_s = 1) in closed form,
+        exactly cos(theta_i) for every p wherever the horizon cuts none of the lobe:
+        wo = cos(a) r + sin(a) (cos(psi) e1 + sin(psi) y) around the mirror direction r,
+        so the mean of cos_o over psi is cos(a) cos(theta_i), and (p + 2) / (2 pi) *
+        2 pi * integral of cos^(p+1)(a) sin(a) da = 1. Where the lobe crosses the
+        horizon the cut drops its cos_o < 0 part, which raises the albedo above this
+        (p = 10 at 75 deg: 0.2919 against cos 75 deg = 0.2588, by quadrature:
+        :func:`mi_local.study.brdf.lobe_measures`)."""
+        if normalization != "energy":
+            raise ValueError(f"phong: no closed-form albedo for normalization {normalization!r}")
+        del p  # the albedo does not depend on it
+        return np.cos(np.radians(np.asarray(theta_i_deg, dtype=float)))
 
     def _lobe(self, si, wo, p):
         one_minus_cos = lobes.one_minus_dot(lobes.mirror(si.wi), wo)

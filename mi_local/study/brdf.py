@@ -156,6 +156,62 @@ def quadrature_albedo(bsdf, theta_deg: float, n_theta: int = 384, n_phi: int = 3
     return float(2.0 * (value * np.sin(th)).sum() * cell)
 
 
+def mirror_grid(theta_i_deg: float, n_delta: int = 128, n_psi: int = 64
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(wi, wo, weight): a quadrature of the sphere of wo around the mirror direction r of
+    wi (in the xz plane at ``theta_i_deg``): delta, the angle from r, = pi t^2 with t at
+    ``n_delta`` midpoints (sharp lobes resolved near r), ``n_psi`` azimuths around r,
+    weight sin(delta) d(delta) d(psi). Directions below the horizon are dropped (every
+    BSDF here is 0 there). The lobe measures below converge at the default size to 1e-4
+    (Phong against Beckmann at p = 1000, 60 deg, float64: TV 0.6446 here, 0.6445 at
+    1500 x 512)."""
+    t = math.radians(theta_i_deg)
+    u = (np.arange(n_delta) + 0.5) / n_delta
+    delta, d_delta = math.pi * u**2, 2.0 * math.pi * u / n_delta
+    psi = (np.arange(n_psi) + 0.5) * (2.0 * math.pi / n_psi)
+    delta, psi = np.meshgrid(delta, psi, indexing="ij")
+    weight = (np.sin(delta) * d_delta[:, None] * (2.0 * math.pi / n_psi)).ravel()
+    r = np.array([-math.sin(t), 0.0, math.cos(t)])
+    e1 = np.array([math.cos(t), 0.0, math.sin(t)])  # r's frame: e1, y, r
+    wo = (np.cos(delta)[..., None] * r + (np.sin(delta) * np.cos(psi))[..., None] * e1
+          + (np.sin(delta) * np.sin(psi))[..., None] * np.array([0.0, 1.0, 0.0])).reshape(-1, 3)
+    keep = wo[:, 2] > 0
+    wi = np.tile([math.sin(t), 0.0, math.cos(t)], (int(keep.sum()), 1))
+    return wi, wo[keep], weight[keep]
+
+
+def lobe_measures(bsdf, references: Sequence, thetas_deg: Sequence[float],
+                  grid: tuple[int, int] = (128, 64)) -> list[dict]:
+    """Energy and shape of ``bsdf``'s lobe against each of ``references``, per incidence
+    in ``thetas_deg``, by quadrature over :func:`mirror_grid` of the plugins' own eval
+    (f cos_o, channel mean; one eval per plugin for all incidences). Per incidence:
+    ``albedo`` and ``reference_albedo`` (a list: the integrals of f cos_o), and ``tv`` (a
+    list), the total-variation distance between the two lobes each normalised to unit
+    albedo, integral |f cos_o / albedo - f_ref cos_o / albedo_ref| d(omega_o): 0 for
+    lobes of one shape, 2 for lobes with no overlap, blind to their energy.
+
+    A reference is any loaded BSDF: a microfacet model here, and as well a measured one
+    (Mitsuba's ``measured`` plugin loads an RGL ``.bsdf`` file: ``{"type": "measured",
+    "filename": ...}``) with no other change, which would be Ngan et al.'s own test."""
+    grids = [mirror_grid(t, *grid) for t in thetas_deg]
+    ends = np.cumsum([0] + [len(g[2]) for g in grids])
+    wi, wo = (np.concatenate([g[k] for g in grids]) for k in (0, 1))
+    f = eval_cos(bsdf, wi, wo).mean(axis=1)
+    gs = [eval_cos(r, wi, wo).mean(axis=1) for r in references]
+    out = []
+    for k, theta in enumerate(thetas_deg):
+        at, w = slice(ends[k], ends[k + 1]), grids[k][2]
+        a = float(f[at] @ w)
+        row: dict = {"theta": float(theta), "albedo": a, "reference_albedo": [], "tv": []}
+        for g in gs:
+            b = float(g[at] @ w)
+            row["reference_albedo"].append(b)
+            row["tv"].append(float(np.abs(f[at] / a - g[at] / b) @ w) if a > 0 and b > 0
+                             else float("nan"))
+        out.append(row)
+    return out
+
+
 def rusinkiewicz_grid(n_h: int, n_d: int, n_phi: int,
                       max_theta_deg: float = 80.0) -> tuple[np.ndarray, np.ndarray]:
     """(wi, wo) pairs on a MERL-like (theta_h, theta_d, phi_d) grid.

@@ -69,7 +69,32 @@ def _plot(section: dict, out_dir: Path, formats: Sequence[str]) -> dict:
             out["figures"] = brdf_figures(fig_dir, out, formats)
     if "mapping" in section:
         section["mapping"]["figures"] = mapping_figure(fig_dir, section["mapping"], formats)
+    for k, table in enumerate(section.get("tables", [])):
+        numbers = table.get("numbers")
+        if isinstance(numbers, dict) and "plot" in numbers:
+            path = fig_dir / f"table_{k}_plot.png"
+            kept = [f for f in table.get("figures") or [] if f["path"] != _rel(path, out_dir)]
+            table["figures"] = [*kept, table_plot(path, numbers["plot"], out_dir, formats)]
     return section
+
+
+def table_plot(path: Path, plot: dict, out_dir: Path, formats: Sequence[str] = ("png",)
+               ) -> dict:
+    """A table's own line plot, from its numbers' ``plot``: ``title``, ``x_label``,
+    ``y_label`` and ``series`` (each ``label``, ``x``, ``y``, a matplotlib ``style``)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    for line in plot["series"]:
+        ax.plot(line["x"], line["y"], line.get("style", "-"), ms=3, lw=1.2,
+                label=line["label"])
+    ax.set_xlabel(plot["x_label"], fontsize=8)
+    ax.set_ylabel(plot["y_label"], fontsize=8)
+    ax.set_title(plot["title"], fontsize=9)
+    ax.tick_params(labelsize=7)
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    others = _save(fig, path, formats=formats)
+    return _entry(path, out_dir, others, plot["title"])
 
 
 def slices_data(panel: dict) -> dict:

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from mi_local.study import lobe_answer
 from mi_local.study.convergence import EQUIVALENCE_MARGIN, TARGET
 
 MAPPINGS = {"walter": "the model's own Walter mapping", "brdf_fit": "the BRDF-space grid fit",
@@ -254,7 +255,8 @@ def _compare(a: dict, b: dict) -> int:
 
 
 def _ngan_answer(sec: dict) -> str:
-    """Half-vector against mirror-direction lobes at their own Walter roughness, and the
+    """Half-vector against mirror-direction lobes at their own Walter roughness: in the
+    image metric, with lobe shape and energy (the lobe tables) as its reasons; the
     classic normalizations against the energy-normalized ones (phong_vs_microfacet)."""
     rows = []  # (dist, kind, p, blinnphong's, phong's) squared bias at the own Walter alpha
     for g, bp in _pairs(sec, model="blinnphong_energy"):
@@ -267,15 +269,19 @@ def _ngan_answer(sec: dict) -> str:
     if rows:
         c = [_compare(b, p) for _, _, b, p in rows]
         better, worse, tie = c.count(-1), c.count(1), c.count(0)
-        verdict = ("Yes" if better > worse and better >= tie else
-                   "No" if worse > better and worse >= tie else "Not decided")
+        closer = ("Phong is closer" if worse > better and worse >= tie else "Blinn-Phong is "
+                  "closer" if better > worse and better >= tie else "Neither is closer")
+        lobe = lobe_answer.answers(sec)
         sentences.append(
-            f"{verdict}: at each model's own Walter roughness the energy-normalized "
+            f"Image: {closer} (at each model's own Walter roughness the energy-normalized "
             f"Blinn-Phong's squared relative bias against the microfacet models is "
             f"{_span([b['value'] for _, _, b, _ in rows])} and Phong's "
             f"{_span([p['value'] for _, _, _, p in rows])}; Blinn-Phong is closer at {better} "
             f"of {len(rows)} (distribution, reference, exponent) cases, farther at {worse} "
-            f"and tied within the 95 % intervals at {tie}.")
+            f"and tied within the 95 % intervals at {tie})."
+            + (" " + lobe_answer.reasons(lobe, better - worse) if lobe else ""))
+        if lobe:
+            sentences += [lobe["shape"], lobe["energy"], lobe_answer.CAVEAT]
     both = [(g, p) for g in sec["groups"] for p in g["pairs"]
             if "image_vs_brdf_image" in p.get("mapping", {})]
     if both:
