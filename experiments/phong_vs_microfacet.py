@@ -16,7 +16,7 @@ per model, no recompilation along the sweep. The quick report sweeps the
 conductor with Beckmann only; the full report all four references. Walter's
 mapping is Beckmann's: a GGX pair's "own Walter mapping" reuses the Beckmann
 alpha as GGX's alpha (a convention; the same peak curvature needs sqrt(2)
-times it, ``lobes.GGX_PER_BECKMANN_ALPHA``).
+times it, ``study.brdf.same_curvature_alpha``).
 
 The image metric mixes two things, so two tables take them apart in BRDF
 space, per incidence angle: the lobe's shape (the total-variation distance
@@ -114,11 +114,11 @@ def normalization_albedo(budget: Budget):
 #: the lobe shape and energy tables: exponents and incidences (BRDF space, no renders)
 LOBE_PS = (10.0, 100.0, 1000.0)
 LOBE_THETAS = (0.0, 30.0, 45.0, 60.0, 75.0)
-#: the microfacet references of the shape table: (label, distribution, alpha scale);
-#: "ggx" at Walter's Beckmann alpha is the pairs' convention, "ggx x sqrt 2" the lobe of
-#: the same peak curvature (mi_local.lobes.GGX_PER_BECKMANN_ALPHA)
-LOBE_REFERENCES = (("beckmann", "beckmann", 1.0), ("ggx", "ggx", 1.0),
-                   ("ggx x sqrt 2", "ggx", None))
+#: the microfacet references of the shape table: (label, distribution, matched): "ggx" at
+#: Walter's Beckmann alpha is the pairs' convention, "ggx x sqrt 2" the lobe of the same
+#: peak curvature (matched: study.brdf.same_curvature_alpha)
+LOBE_REFERENCES = (("beckmann", "beckmann", False), ("ggx", "ggx", False),
+                   ("ggx x sqrt 2", "ggx", True))
 
 
 @functools.cache
@@ -129,7 +129,6 @@ def lobe_numbers() -> tuple[dict, ...]:
     Computed once for both tables; each plugin is loaded once and changed in place."""
     import mitsuba as mi
 
-    from mi_local import lobes
     from mi_local.study import brdf
 
     refs = [mi.load_dict(brdf.microfacet_dict(dist, 0.1)) for _, dist, _ in LOBE_REFERENCES]
@@ -140,9 +139,9 @@ def lobe_numbers() -> tuple[dict, ...]:
         for p in LOBE_PS:
             brdf.set_param(emp, "exponent", p)
             alpha = float(brdf.walter_alpha(model, p))
-            for ref, (_, _, scale) in zip(refs, LOBE_REFERENCES, strict=True):
-                brdf.set_param(ref, "alpha", alpha * (lobes.GGX_PER_BECKMANN_ALPHA
-                                                      if scale is None else scale))
+            for ref, (_, dist, matched) in zip(refs, LOBE_REFERENCES, strict=True):
+                brdf.set_param(ref, "alpha", float(brdf.same_curvature_alpha(alpha, dist))
+                               if matched else alpha)
             for m in brdf.lobe_measures(emp, refs, LOBE_THETAS):
                 rows.append({"model": model, "p": p, "theta": m["theta"], "alpha": alpha,
                              "albedo": m["albedo"],
@@ -158,10 +157,10 @@ def _series(rows, value, ylabel: str, title: str) -> dict:
     """A plot of ``value(row)`` against theta_i, one line per (model, p)."""
     series = []
     for model in MODELS:
-        for p in LOBE_PS:
+        for k, p in enumerate(LOBE_PS):
             at = [r for r in rows if r["model"] == model and r["p"] == p]
             series.append({"label": f"{model} p={p:g}", "x": [r["theta"] for r in at],
-                           "y": [value(r) for r in at],
+                           "y": [value(r) for r in at], "color": f"C{k}",
                            "style": "-o" if model == "blinnphong" else "--s"})
     return {"title": title, "x_label": "theta_i [deg]", "y_label": ylabel, "series": series}
 

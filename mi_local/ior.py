@@ -232,6 +232,16 @@ CATALOGUE: dict[str, Index] = {
 #: "sf11-classic")
 ALIASES: dict[str, str] = {"bk7": "n-bk7", "sf11": "n-sf11"}
 
+#: aliases that still work but warn: ``int_glass="bk7"`` (Schott's N-BK7, n_d = 1.51680
+#: relative to air) shares its name with ``int_ior="bk7"``, Mitsuba's table value 1.5046
+#: (absolute; eta 1.50418 under Mitsuba's air, 1.000277), a different number for a glass
+#: of the same name
+DEPRECATED: dict[str, str] = {
+    "bk7": ("int_glass=\"bk7\" is Schott's N-BK7 (n_d = 1.51680 relative to air), not "
+            "int_ior=\"bk7\" (Mitsuba's table: 1.5046); write int_glass=\"n-bk7\" (the "
+            "alias \"bk7\" is deprecated)"),
+}
+
 #: every name ``int_glass`` accepts: the catalogue and its aliases (the same entries)
 GLASSES: dict[str, Index] = {**CATALOGUE, **{a: CATALOGUE[t] for a, t in ALIASES.items()}}
 

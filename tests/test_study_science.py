@@ -134,7 +134,8 @@ def test_image_directions_are_the_objects_and_fit_near_the_own_mapping():
 def test_albedo_at_80_degrees_closed_forms():
     """p = 1000, k_s = 1, theta_i = 80 deg, by quadrature: Phong's energy normalization
     reflects cos 80 deg = 0.1736 (its lobe keeps its shape around the mirror direction,
-    weighted by cos_o ~ cos_i), the exact Blinn-Phong 0.0321 (about cos^2 80 deg = 0.0302),
+    weighted by cos_o ~ cos_i), the exact Blinn-Phong 0.0321 (its closed form
+    cos^2 + 2 sin^2 / p, BlinnPhong.lobe_albedo; cos^2 80 deg alone = 0.0302),
     an F = 1 Beckmann roughconductor at Walter's alpha 0.997: not a lobe cut by the
     horizon."""
     assert brdf.quadrature_albedo(_lobe("phong", 1000.0), 80.0) == pytest.approx(
@@ -142,6 +143,8 @@ def test_albedo_at_80_degrees_closed_forms():
     assert brdf.quadrature_albedo(_lobe("phong", 1000.0), 80.0) == pytest.approx(0.1736,
                                                                                  abs=1e-4)
     assert brdf.quadrature_albedo(_lobe("blinnphong", 1000.0, "exact"), 80.0) == \
+        pytest.approx(0.0321, abs=1e-4)
+    assert float(brdf.plugin_class("blinnphong").lobe_albedo(1000.0, 80.0, "exact")) == \
         pytest.approx(0.0321, abs=1e-4)
     rc = mi.load_dict(brdf.microfacet_dict("beckmann", float(brdf.walter_alpha("blinnphong",
                                                                                1000.0))))
@@ -240,12 +243,12 @@ def test_ngan_answer_from_the_numbers():
         group("phong_classic_conductor_beckmann", [0.2, 0.3], [0.2, 0.3]),
         group("blinnphong_classic_conductor_beckmann", [0.1, 0.2], [0.1, 0.2])]}
     text = findings.answer(sec)
-    assert text.startswith("Yes: ") and "closer at 2 of 2" in text
+    assert text.startswith("Image: Blinn-Phong is closer") and "closer at 2 of 2" in text
     assert "missing (p+8)/8 normalization, not the shape of its lobe" in text
     assert "`" not in text and "<" not in text and "whichever" not in text
     sec["groups"][1] = group("blinnphong_energy_conductor_beckmann", [0.5, 0.6], [0.5, 0.6])
     text = findings.answer(sec)
-    assert text.startswith("No: ") and "missing (p+8)/8" not in text
+    assert text.startswith("Image: Phong is closer") and "missing (p+8)/8" not in text
 
 
 def test_group_finding_states_verdicts_and_ties():

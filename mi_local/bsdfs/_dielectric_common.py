@@ -19,8 +19,9 @@ Parameters read here (see the plugins' docstrings for the tables):
   ``int_relative_to`` ("vacuum", default, or "air") gives a user formula's
   reference medium (so Schott coefficients typed in refract as ``int_glass``).
   RGB variants use the index at the d line (587.56 nm): ``eta = n_abs,d /
-  ext_ior`` (so "bk7" = N-BK7 in the default air: eta = 1.51680, Schott's
-  n_d). Spectral variants refract each wavelength by its own index,
+  ext_ior`` (so ``int_glass`` "n-bk7" in the default air: eta = 1.51680, Schott's
+  n_d; ``int_ior`` "bk7" is Mitsuba's table value 1.5046, eta 1.50418 under its
+  air). Spectral variants refract each wavelength by its own index,
   eta(lambda) = eta * n(lambda) / n_d (so the traversed ``eta`` still scales the
   whole curve; the reference medium's constant factor cancels in the ratio),
   through a hero wavelength (Wilkie et al. 2014, "Hero Wavelength Spectral
@@ -126,6 +127,8 @@ def read_interior(props: mi.Properties, plugin: str) -> float | ior.Index:
         if text not in ior.GLASSES:
             raise ParameterError(plugin, key, f"names no known glass ({text!r}); valid names: "
                                  f"{', '.join(ior.GLASSES)}")
+        if text in ior.DEPRECATED:
+            warn(f"{plugin}: {ior.DEPRECATED[text]}")
         return ior.GLASSES[text]
     try:
         index = _PARSERS[key](text, relative_to)
@@ -177,7 +180,9 @@ DIELECTRIC_PARAMS = (
           "(Schott N-BK7, n_d = 1.51680 relative to air), \"n-sf11\" (Schott N-SF11, V_d "
           "25.68), \"sf11-classic\" (Schott SF11, V_d 25.76), \"fused_silica\" (Malitson), "
           "\"diamond\" (Peter), all relative to air, and \"water\" (Daimon & Masumura, "
-          "absolute); \"bk7\" and \"sf11\" are aliases of \"n-bk7\" and \"n-sf11\". RGB "
+          "absolute); \"sf11\" is an alias of \"n-sf11\", and \"bk7\" of \"n-bk7\", "
+          "deprecated with a warning (``int_ior`` = \"bk7\" is Mitsuba's 1.5046, another "
+          "number). RGB "
           "variants use its index at the d line (587.56 nm)", custom=True,
           default_text="(none)"),
     Param("int_sellmeier", "string", None, "instead of ``int_ior``: \"B1, B2, B3, C1, C2, "

@@ -34,8 +34,9 @@ sigma_t = beta under ``volpath`` (the reference scenes glass_absorbing*.xml).
        cited there with its reference medium: "n-bk7" (Schott N-BK7, n_d = 1.51680
        relative to air), "n-sf11" (Schott N-SF11, V_d 25.68), "sf11-classic" (Schott
        SF11, V_d 25.76), "fused_silica" (Malitson), "diamond" (Peter), all relative to
-       air, and "water" (Daimon & Masumura, absolute); "bk7" and "sf11" are aliases of
-       "n-bk7" and "n-sf11". RGB variants use its index at the d line (587.56 nm)
+       air, and "water" (Daimon & Masumura, absolute); "sf11" is an alias of "n-sf11",
+       and "bk7" of "n-bk7", deprecated with a warning (``int_ior`` = "bk7" is Mitsuba's
+       1.5046, another number). RGB variants use its index at the d line (587.56 nm)
    * - ``int_sellmeier``
      - string
      - (none)

@@ -55,8 +55,9 @@ some light even where wi is beyond the critical angle); ``pdf`` depends on
        cited there with its reference medium: "n-bk7" (Schott N-BK7, n_d = 1.51680
        relative to air), "n-sf11" (Schott N-SF11, V_d 25.68), "sf11-classic" (Schott
        SF11, V_d 25.76), "fused_silica" (Malitson), "diamond" (Peter), all relative to
-       air, and "water" (Daimon & Masumura, absolute); "bk7" and "sf11" are aliases of
-       "n-bk7" and "n-sf11". RGB variants use its index at the d line (587.56 nm)
+       air, and "water" (Daimon & Masumura, absolute); "sf11" is an alias of "n-sf11",
+       and "bk7" of "n-bk7", deprecated with a warning (``int_ior`` = "bk7" is Mitsuba's
+       1.5046, another number). RGB variants use its index at the d line (587.56 nm)
    * - ``int_sellmeier``
      - string
      - (none)
@@ -126,11 +127,19 @@ theta_m (Walter et al. 2007's generalised half vector h_t = -(eta_i wi +
 eta_o wo)) turns the refracted ray by delta ~ k theta_m, k = (eta - 1) / eta
 entering the glass and k = eta - 1 leaving it (small angles, normal
 incidence), so cos^p(delta) ~ cos^(p k^2)(theta_m): the half-vector exponent
-is q = p k^2 at one crossing. A ray through glass crosses both ways; matching
-the two crossings' mean angular variance gives
+is q = p k^2 at one crossing. A ray through glass crosses both ways, and the
+mapping takes the arithmetic mean of the two crossings' exponents,
 q = p (k_in^2 + k_out^2) / 2 = p (eta - 1)^2 (eta^2 + 1) / (2 eta^2)
-(0.18 p for eta = 1.5) and alpha = sqrt(2 / (q + 2)), about 2.4x the
-Blinn-Phong sqrt(2 / (p + 2)). (The reflected lobe alone, around the mirror
+(0.181 p for eta = 1.5) and alpha = sqrt(2 / (q + 2)), about 2.4x the
+Blinn-Phong sqrt(2 / (p + 2)). That mean is a heuristic, derived for no
+geometry: the q that makes the exit spread equal depends on the path. Through a
+slab at normal incidence the deviation gained entering is multiplied by eta
+leaving, so the glossy model's exit variance per axis is (eta^2 + 1) / p and the
+microfacet model's 2 (eta - 1)^2 / q: q = 2 p (eta - 1)^2 / (eta^2 + 1)
+(``GlossyDielectric.slab_half_vector_exponent``; 0.154 p for eta = 1.5; a Monte
+Carlo through the slab in tests/test_lobe_facts.py confirms it, and puts the
+mean's exit variance 15 % off at p = 1000). The mapping keeps the mean; a
+sphere's rays meet other geometries. (The reflected lobe alone, around the mirror
 direction, would be q = 4p, as ``phong``'s.) The two models are not equal: the cos^p lobe around t is
 symmetric while a microfacet transmission lobe is not, and the cut lobes lose
 energy at grazing angles. The limits of the absorption are those of
@@ -198,11 +207,20 @@ class GlossyDielectric(DielectricInterface):
 
     @classmethod
     def half_vector_exponent(cls, p, eta=None):
-        """q = p (k_in^2 + k_out^2) / 2 (see the module docstring); ``eta`` = int / ext."""
+        """q = p (k_in^2 + k_out^2) / 2, the mean of the two crossings' exponents: a
+        heuristic (see the module docstring); ``eta`` = int / ext."""
         if eta is None:
             raise ValueError("glossydielectric: its roughness mapping needs eta")
         k_in, k_out = cls.crossing_scales(eta)
         return np.asarray(p, dtype=float) * 0.5 * (k_in**2 + k_out**2)
+
+    @classmethod
+    def slab_half_vector_exponent(cls, p, eta):
+        """The q that gives a slab at normal incidence the glossy model's exit spread:
+        2 p (eta - 1)^2 / (eta^2 + 1) (see the module docstring); the mapping does not
+        use it (:meth:`half_vector_exponent` is the heuristic mean)."""
+        eta = np.asarray(eta, dtype=float)
+        return 2.0 * np.asarray(p, dtype=float) * (eta - 1.0) ** 2 / (eta**2 + 1.0)
 
     @classmethod
     def walter_alpha(cls, p, eta=None):

@@ -39,6 +39,7 @@ from collections.abc import Sequence
 import mitsuba as mi
 import numpy as np
 
+from mi_local import lobes
 from mi_local.local_frame import interaction, vector3f
 from mi_local.study import scenes
 from mi_local.study.spec import BRDFPlots
@@ -82,6 +83,15 @@ def walter_alpha(model: str, p, eta: float | None = None) -> np.ndarray:
     if not hasattr(cls, "walter_alpha"):
         raise ValueError(f"{model}: has no exponent-to-roughness mapping")
     return np.asarray(cls.walter_alpha(p, eta), dtype=float)
+
+
+def same_curvature_alpha(alpha, distribution: str) -> np.ndarray:
+    """The ``distribution``'s alpha whose peak has the curvature of Beckmann's at
+    ``alpha``: alpha itself for Beckmann, sqrt(2) alpha for GGX
+    (:data:`mi_local.lobes.GGX_PER_BECKMANN_ALPHA`). The pairs' own Walter mapping does
+    not apply it: a GGX pair reuses the Beckmann alpha (the stated convention)."""
+    scale = {"beckmann": 1.0, "ggx": lobes.GGX_PER_BECKMANN_ALPHA}[distribution]
+    return np.asarray(alpha, dtype=float) * scale
 
 
 def walter_exponent(model: str, alpha, eta: float | None = None) -> np.ndarray:

@@ -81,12 +81,13 @@ def _plot(section: dict, out_dir: Path, formats: Sequence[str]) -> dict:
 def table_plot(path: Path, plot: dict, out_dir: Path, formats: Sequence[str] = ("png",)
                ) -> dict:
     """A table's own line plot, from its numbers' ``plot``: ``title``, ``x_label``,
-    ``y_label`` and ``series`` (each ``label``, ``x``, ``y``, a matplotlib ``style``)."""
+    ``y_label`` and ``series`` (each ``label``, ``x``, ``y``; optional a matplotlib
+    ``style`` and ``color``)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
     for line in plot["series"]:
         ax.plot(line["x"], line["y"], line.get("style", "-"), ms=3, lw=1.2,
-                label=line["label"])
+                label=line["label"], color=line.get("color"))
     ax.set_xlabel(plot["x_label"], fontsize=8)
     ax.set_ylabel(plot["y_label"], fontsize=8)
     ax.set_title(plot["title"], fontsize=9)

@@ -269,8 +269,10 @@ def _ngan_answer(sec: dict) -> str:
     if rows:
         c = [_compare(b, p) for _, _, b, p in rows]
         better, worse, tie = c.count(-1), c.count(1), c.count(0)
-        closer = ("Phong is closer" if worse > better and worse >= tie else "Blinn-Phong is "
-                  "closer" if better > worse and better >= tie else "Neither is closer")
+        image = ("phong" if worse > better and worse >= tie else
+                 "blinnphong" if better > worse and better >= tie else "tie")
+        closer = {"phong": "Phong is closer", "blinnphong": "Blinn-Phong is closer",
+                  "tie": "Neither is closer"}[image]
         lobe = lobe_answer.answers(sec)
         sentences.append(
             f"Image: {closer} (at each model's own Walter roughness the energy-normalized "
@@ -279,7 +281,7 @@ def _ngan_answer(sec: dict) -> str:
             f"{_span([p['value'] for _, _, _, p in rows])}; Blinn-Phong is closer at {better} "
             f"of {len(rows)} (distribution, reference, exponent) cases, farther at {worse} "
             f"and tied within the 95 % intervals at {tie})."
-            + (" " + lobe_answer.reasons(lobe, better - worse) if lobe else ""))
+            + (" " + lobe_answer.reasons(lobe, image) if lobe else ""))
         if lobe:
             sentences += [lobe["shape"], lobe["energy"], lobe_answer.CAVEAT]
     both = [(g, p) for g in sec["groups"] for p in g["pairs"]

@@ -72,11 +72,10 @@ def answers(sec: dict) -> dict | None:
             "energy_closer": energy_closer}
 
 
-def reasons(lobe: dict, image_lead: int) -> str:
-    """How the image metric's verdict follows from shape and energy; ``image_lead``: the
-    cases where Blinn-Phong is closer in the image minus those where Phong is."""
+def reasons(lobe: dict, image: str) -> str:
+    """How the image metric's verdict follows from shape and energy; ``image``: the model
+    the image metric finds closer ("phong", "blinnphong" or "tie")."""
     s, e = lobe["shape_closer"], lobe["energy_closer"]
-    image = "blinnphong" if image_lead > 0 else "phong" if image_lead < 0 else "tie"
     text = (f"Its reasons: in shape {NAMES.get(s, 'neither')} is closer, in energy "
             f"{NAMES.get(e, 'neither')}")
     if image == "tie":
