@@ -12,7 +12,8 @@ renders below put the extreme settings through the whole pipeline
 1e6 must give the same image as an opaque interior (sigma_a = inf), a glossy
 dielectric at p = 1e6 must approach the smooth ``dielectric``, and Phong at
 p = 1e6 approaches a mirror (``conductor``) dimmed by its energy
-normalization's cos(theta_i).
+normalization's cos(theta_i): a pair of its own, expected to differ (its
+squared bias measures that dimming, not instability).
 """
 
 from __future__ import annotations
@@ -32,24 +33,40 @@ LIMITS = [
     ("glossydielectric p = 1e6 vs dielectric",
      {"type": "glossydielectric", "exponent": 1e6},
      {"type": "dielectric"}),
-    ("phong p = 1e6 (k_d = 0, k_s = 1) vs conductor (mirror)",
-     {"type": "phong", "exponent": 1e6, "diffuse_reflectance": 0.0,
-      "specular_reflectance": 1.0},
-     {"type": "conductor", "material": "none"}),
 ]
+#: a limit the extreme setting is expected to differ from: energy-normalized Phong's albedo
+#: is cos theta_i for every p (Phong.lobe_albedo), so at p = 1e6 it is a mirror dimmed by
+#: cos theta_i, and its squared bias against the mirror measures that dimming
+DIMMED = ("phong p = 1e6 (k_d = 0, k_s = 1) vs conductor (mirror): expected to differ, its "
+          "albedo is cos theta_i",
+          {"type": "phong", "exponent": 1e6, "diffuse_reflectance": 0.0,
+           "specular_reflectance": 1.0},
+          {"type": "conductor", "material": "none"})
+
+
+def _pair(name: str, extreme: dict, limit: dict) -> Pair:
+    return Pair(name, Setup(extreme["type"] + " (extreme)", overrides={"material": extreme}),
+                Setup(limit["type"] + " (limit)", overrides={"material": limit}))
 
 
 def spec(budget: Budget) -> Experiment:
-    pairs = [Pair(name, Setup(extreme["type"] + " (extreme)", overrides={"material": extreme}),
-                  Setup(limit["type"] + " (limit)", overrides={"material": limit}))
-             for name, extreme, limit in LIMITS]
+    pairs = [_pair(*limit) for limit in LIMITS]
     return Experiment(
         name="numerical_stability",
         title="Numerical stability: extreme settings against their limits",
         question=("Do the plugins stay finite and correct at extreme settings, and render like "
                   "their limits?"),
         groups=[Group("limits", "extreme settings vs their limits, material_preview.xml "
-                      "under path", pairs)],
+                      "under path", pairs),
+                Group("dimmed_mirror", "phong p = 1e6 vs a mirror: a difference by design "
+                      "(the cos theta_i dimming of energy-normalized Phong's albedo), not "
+                      "instability", [_pair(*DIMMED)], note=(
+                          "Lafortune-Willems' (p+2)/(2 pi) makes Phong's albedo cos theta_i "
+                          "at every p (its lobe keeps its shape around the mirror direction, "
+                          "weighted by cos_o ~ cos theta_i), so p = 1e6 renders a mirror "
+                          "dimmed by cos theta_i: a squared bias well above the margin is the "
+                          "expected result here, and a finite, mirror-sharp image is the "
+                          "stability check."))],
         tables=[Table("stability", "The stability table: one row per case and plugin",
                       stability_table, renders=stability_rows,
                       note="Each case runs N evaluations through the plugin; 'worst finite' is "

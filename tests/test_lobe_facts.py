@@ -118,6 +118,16 @@ def test_phong_albedo_is_cos_theta_until_the_horizon_cuts():
         closed(10.0, 0.0, "classic")
 
 
+def test_phong_at_p_1e6_is_a_mirror_dimmed_by_cos_theta():
+    """numerical_stability's phong p = 1e6 against a mirror: its albedo, sampled with the
+    plugin's own exact lobe sampling, is cos theta_i (the expected dimming, not
+    instability), as Phong.lobe_albedo says for every p."""
+    thetas = (0.0, 45.0, 75.0)
+    albedo, se = brdf.directional_albedo(_pure("phong", 1e6), thetas, 1 << 14)
+    want = brdf.plugin_class("phong").lobe_albedo(1e6, thetas)
+    assert np.allclose(albedo, want, atol=1e-4) and np.all(se < 1e-4)
+
+
 # ------------------------------------------------------------ conventions
 
 

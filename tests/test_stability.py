@@ -256,4 +256,8 @@ def test_report_section_is_declared():
     exp = ns.spec(BUDGETS["tiny"])
     assert exp.name == "numerical_stability"
     assert [p.name for p in exp.groups[0].pairs] == [name for name, _, _ in ns.LIMITS]
+    # phong p = 1e6 against a mirror differs by design (its albedo is cos theta_i): a group
+    # of its own that says so (tests/test_lobe_facts.py measures the albedo)
+    assert [p.name for p in exp.groups[1].pairs] == [ns.DIMMED[0]]
+    assert "not instability" in exp.groups[1].title and "cos theta_i" in exp.groups[1].note
     assert stability.COLUMNS[0] == "case" and stability.COLUMNS[-1] == "result"

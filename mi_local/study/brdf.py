@@ -22,8 +22,15 @@ plugin class: sqrt(2/(p+2)) for a half-vector lobe, sqrt(2/(4p+2)) for ``phong``
 mirror-direction lobe, the refracted lobe's equivalent for ``glossydielectric``. The
 grid fit lies above it (1.2-1.8x at p = 30-300): at oblique angles an F = 1 microfacet
 lobe's f cos grows as D G / (4 cos_i) while the empirical lobes' albedo falls as cos_i
-(Phong) or about cos^2 theta_i (Blinn-Phong), their normalizations being exact at normal
-incidence only, and the fit widens alpha to lower the microfacet peak there.
+(Phong) or as (p cos^2 theta_i + 2 sin^2 theta_i) / p (Blinn-Phong, exact; the plugin
+classes' ``lobe_albedo``), their normalizations being exact at normal incidence only, and
+the fit widens alpha to lower the microfacet peak there. Walter's mapping is Beckmann's;
+for GGX the pairs reuse that alpha (the convention; :func:`same_curvature_alpha` gives the
+GGX alpha of the same peak curvature, sqrt(2) times it).
+
+:func:`mirror_grid` and :func:`lobe_measures` measure a lobe's energy (directional
+albedo) and shape (the total-variation distance between lobes normalised to unit albedo)
+against any loaded reference, by quadrature around the mirror direction.
 :func:`fit_weighted` over :func:`image_directions` fits over the direction pairs an
 experiment's image sees instead.
 

@@ -290,7 +290,8 @@ class Page:
                 "<p>Why the grid fit lies above Walter's: the grid weighs every direction up "
                 "to 80&deg; alike, and at oblique angles an F = 1 microfacet lobe's f cos grows "
                 "as D G / (4 cos theta_i) while the empirical lobes' albedo falls as cos "
-                "theta_i (Phong) or about cos^2 theta_i (Blinn-Phong): their normalizations "
+                "theta_i (Phong) or as (p cos^2 theta_i + 2 sin^2 theta_i) / p (Blinn-Phong, "
+                "exact; BlinnPhong.lobe_albedo): their normalizations "
                 "are exact at normal incidence only. The fit widens alpha to lower the "
                 "microfacet peak there. The image-weighted fit sees the directions the image "
                 "sees instead.</p>")
