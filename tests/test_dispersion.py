@@ -94,8 +94,8 @@ def test_pole_and_negative_square_stay_finite():
 
 
 @pytest.mark.parametrize("extra, culprit", [
-    ({"int_ior": 1.5, "int_glass": "bk7"}, "int_glass"),
-    ({"int_glass": "bk7", "int_cauchy": "1.5, 0.004"}, "int_cauchy"),
+    ({"int_ior": 1.5, "int_glass": "n-bk7"}, "int_glass"),
+    ({"int_glass": "n-bk7", "int_cauchy": "1.5, 0.004"}, "int_cauchy"),
     ({"int_glass": "crown"}, "int_glass"),
     ({"int_glass": 1.5}, "int_glass"),
     ({"int_sellmeier": "1, 2, 3"}, "int_sellmeier"),
@@ -106,7 +106,7 @@ def test_pole_and_negative_square_stay_finite():
     ({"int_cauchy": "-1, 0.01"}, "int_cauchy"),
     ({"int_ior": 1.5, "int_relative_to": "air"}, "int_relative_to"),
     ({"int_relative_to": "air"}, "int_relative_to"),  # the default int_ior
-    ({"int_glass": "bk7", "int_relative_to": "air"}, "int_relative_to"),
+    ({"int_glass": "n-bk7", "int_relative_to": "air"}, "int_relative_to"),
     ({"int_cauchy": "1.5, 0.004", "int_relative_to": "glass"}, "int_relative_to"),
     ({"int_cauchy": "1.5, 0.004", "int_relative_to": 1.0}, "int_relative_to"),
 ])
@@ -252,7 +252,7 @@ def test_sigma_a_spectrum_still_per_wavelength():
     mi_local.register("llvm_ad_spectral")
     sigma = {"type": "regular", "wavelength_min": 360, "wavelength_max": 830,
              "values": "0.5, 2.0"}
-    glass = mi.load_dict({"type": "absorbingdielectric", "int_glass": "bk7", "sigma_a": sigma})
+    glass = mi.load_dict({"type": "absorbingdielectric", "int_glass": "n-bk7", "sigma_a": sigma})
     wi = np.tile([0.0, 0.0, -1.0], (8, 1))  # leaving the inside after a segment of length 1
     si = make_si(vec(wi), 8, t=1.0)
     si.wavelengths = mi.Spectrum(*LAMBDAS)
@@ -491,7 +491,7 @@ def test_abbe_table(dispersion_tables):
 def test_traversed_eta_scales_the_dispersive_curve():
     """``eta`` stays the d-line ratio; a new value scales eta(lambda) = eta n(lambda) / n_d."""
     mi_local.register("llvm_ad_spectral")
-    glass = mi.load_dict({"type": "absorbingdielectric", "int_glass": "bk7"})
+    glass = mi.load_dict({"type": "absorbingdielectric", "int_glass": "n-bk7"})
     params = mi.traverse(glass)
     n_d = ior.GLASSES["bk7"].n_d
     assert float(params["eta"][0]) == pytest.approx(n_d, rel=1e-6)  # relative to air, in air

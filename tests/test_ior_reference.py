@@ -22,6 +22,7 @@ from helpers import make_si, to_np, vec
 
 import mi_local
 from mi_local import ior
+from mi_local.params import MiLocalWarning
 
 #: Mitsuba's "air" (include/mitsuba/render/ior.h), the default ext_ior
 MITSUBA_AIR = 1.000277
@@ -177,13 +178,13 @@ def measured_eta(bsdf, cos_i: float, lambdas=None, hero: int = 0, pairs: int = 1
 
 def load(plugin: str, **params):
     extra = {"exponent": GLOSSY_P} if plugin == "glossydielectric" else {}
-    return mi.load_dict({"type": plugin, "int_glass": "bk7", **extra, **params})
+    return mi.load_dict({"type": plugin, "int_glass": "n-bk7", **extra, **params})
 
 
 @pytest.mark.parametrize("variant", ["scalar_rgb", "llvm_ad_rgb"])
 @pytest.mark.parametrize("plugin", PLUGINS)
 def test_n_bk7_in_air_refracts_with_schotts_n_d_rgb(variant, plugin):
-    """RGB: "bk7" in the default exterior refracts with 1.51680, Schott's n_d relative to
+    """RGB: "n-bk7" in the default exterior refracts with 1.51680, Schott's n_d relative to
     air (before this change 1.51638 = n_d / 1.000277); in vacuum with n_d * 1.000277."""
     mi_local.register(variant)
     n_d = float(sellmeier64(SCHOTT_N_BK7, D_LINE))
@@ -195,8 +196,10 @@ def test_n_bk7_in_air_refracts_with_schotts_n_d_rgb(variant, plugin):
             n_d * MITSUBA_AIR, abs=1e-5)
     # the old convention is 4e-4 away: the measurement tells the two apart
     assert abs(measured_eta(load(plugin), 0.5) - n_d / MITSUBA_AIR) > 3e-4
-    # the aliases and the canonical name are one glass
-    assert measured_eta(load(plugin, int_glass="n-bk7"), 0.5) == measured_eta(load(plugin), 0.5)
+    # the deprecated alias (it warns: int_ior "bk7" is another number) is the same glass
+    with pytest.warns(MiLocalWarning, match="deprecated"):
+        old = load(plugin, int_glass="bk7")
+    assert measured_eta(old, 0.5) == measured_eta(load(plugin), 0.5)
 
 
 @pytest.mark.parametrize("plugin", PLUGINS)

@@ -96,7 +96,7 @@ BSDFS = {**_GENERATED_BSDFS, **{
                                  "sigma_a": rgb(0.2, 0.6, 1.0)}, False),
     "absorbingdielectric-opaque": ({"type": "absorbingdielectric", "sigma_a": float("inf")}, True),
     # N-BK7 relative to air (RGB: eta = n_d = 1.51680; spectral: dispersive, not grey)
-    "absorbingdielectric-glass": ({"type": "absorbingdielectric", "int_glass": "bk7"}, False),
+    "absorbingdielectric-glass": ({"type": "absorbingdielectric", "int_glass": "n-bk7"}, False),
     "glossydielectric-all": ({"type": "glossydielectric", "int_ior": 1.33, "exponent": 20.0,
                               "sigma_a": 0.5, "specular_reflectance": 0.9,
                               "specular_transmittance": 0.7}, True),
