@@ -26,7 +26,15 @@ itself a half-vector model, so the shape test is partly circular; Ngan,
 Durand & Matusik's (2005) result is about measured BRDFs, which a measured
 reference (Mitsuba's ``measured`` plugin, an RGL ``.bsdf`` file, passed to
 ``study.brdf.lobe_measures`` as the reference) would test; none is available
-here.
+here, and none is faked.
+
+The extension point for a measured reference: the shape and energy tables take
+any loaded BSDF as the reference (``lobe_numbers``' ``refs``), and the image
+pairs any plugin dict as the reference ``Setup``'s material, so a material
+``{"type": "measured", "filename": "X.bsdf"}`` goes where ``physical`` puts the
+microfacet model. What it lacks is a roughness to map: the empirical exponent
+would be fitted to the measured lobe instead (``study.brdf``'s cube-root least
+squares, over exponents rather than alphas).
 """
 
 from __future__ import annotations
