@@ -50,6 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mi_local import lobes
 from mi_local.convert import textures
 from mi_local.convert.mtl import Material
 from mi_local.convert.text import Statement, Warn
@@ -78,7 +79,7 @@ def rule_alpha(ns: np.ndarray | float, rule: str) -> tuple[np.ndarray, str]:
                              np.log(t["alpha"]["beckmann"])))
         dist = "beckmann"
     elif rule == "walter":
-        a, dist = np.sqrt(2.0 / (p + 2.0)), "beckmann"
+        a, dist = lobes.walter_alpha(p), "beckmann"  # Walter's formula lives in lobes
     elif rule == "blender":
         a, dist = (1.0 - np.sqrt(np.clip(p, 0.0, 1000.0) / 1000.0)) ** 2, "ggx"
     else:
