@@ -154,53 +154,81 @@ def test_ggx_alpha_of_the_same_peak_curvature():
     assert ks == pytest.approx(2 * kb, rel=0.05)
 
 
-def test_glossydielectric_slab_exponent_by_monte_carlo():
-    """Through a slab at normal incidence (eta = 1.5, p = 1000), a Beckmann interface with
-    the slab exponent 2 p (eta - 1)^2 / (eta^2 + 1) = 0.154 p gives the glossy model's exit
-    spread within 3 %; the mapping's mean of the two crossings' exponents (0.181 p) puts it
-    15 % off (a heuristic, as its docstring says)."""
+def _refract(d, m, e):
+    """Snell: d travelling, m the unit normal facing where d comes from, e = n1 / n2."""
+    c = -(d * m).sum(1, keepdims=True)
+    return e * d + (e * c - np.sqrt(1 - e**2 * (1 - c**2))) * m
+
+
+def _frame(axis):
+    a = np.cross(axis, [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    return a, np.cross(axis, a)
+
+
+def _cos_lobe(rng, axis, p):
+    """Directions from the normalized cos^p lobe around each row of ``axis``."""
+    n = len(axis)
+    c = rng.random(n) ** (1 / (p + 1))
+    s, phi = np.sqrt(1 - c**2), 2 * np.pi * rng.random(n)
+    a, b = _frame(axis)
+    return c[:, None] * axis + (s * np.cos(phi))[:, None] * a + (s * np.sin(phi))[:, None] * b
+
+
+def _facet(rng, normal, q):
+    """Beckmann facet normals around each row of ``normal`` at Walter's alpha for q
+    (slopes Gaussian, variance alpha^2 / 2 per axis)."""
+    alpha = float(lobes.walter_alpha(q))
+    sx, sy = rng.normal(0.0, alpha / math.sqrt(2), (2, len(normal)))
+    a, b = _frame(normal)
+    m = normal - sx[:, None] * a - sy[:, None] * b
+    return m / np.linalg.norm(m, axis=1, keepdims=True)
+
+
+def _through(shape: str, eta: float, crossing, n: int):
+    """Exit directions of n rays entering a slab or a unit sphere (its central ray) along
+    -z at normal incidence; ``crossing(d, normal, e)`` refracts at one interface."""
+    d = np.tile([0.0, 0.0, -1.0], (n, 1))
+    up = np.tile([0.0, 0.0, 1.0], (n, 1))
+    inside = crossing(d, up, 1 / eta)  # the front face (z = 1 on the sphere)
+    if shape == "slab":
+        return crossing(inside, up, eta)  # the back face, parallel
+    o = np.tile([0.0, 0.0, 1.0], (n, 1))
+    t = -2 * (o * inside).sum(1, keepdims=True)  # |o + t d| = 1 again
+    back = o + t * inside
+    return crossing(inside, -back, eta)  # the normal facing the inside ray
+
+
+@pytest.mark.parametrize("shape,gain", [("slab", 1.5), ("sphere", 0.5)])
+def test_glossydielectric_two_crossing_exponent_by_monte_carlo(shape, gain):
+    """eta = 1.5, p = 1000, both crossings at normal incidence: a Beckmann interface at
+    two_crossing_exponent (gain eta for a slab: 0.154 p; 2 - eta for a sphere's central ray:
+    0.222 p) gives the glossy model's exit spread within 3 %. The mapping's mean of the
+    two crossings' exponents (0.181 p, a heuristic) makes the slab's 15 % low (measured
+    0.848) and the sphere's 23 % high (1.230)."""
     cls = brdf.plugin_class("glossydielectric")
-    eta, p, n = 1.5, 1000.0, 400_000
+    eta, p, n = 1.5, 1000.0, 300_000
     rng = np.random.default_rng(1)
-    assert float(cls.slab_half_vector_exponent(1.0, eta)) == pytest.approx(0.1538, abs=1e-4)
+    q = float(cls.two_crossing_exponent(p, eta, gain))
+    assert q / p == pytest.approx({"slab": 0.1538, "sphere": 0.2222}[shape], abs=1e-4)
     assert float(cls.half_vector_exponent(1.0, eta)) == pytest.approx(0.1806, abs=1e-4)
 
-    def refract(d, m, e):  # d travelling, m the facet normal facing d's side, e = n1 / n2
-        c = -(d * m).sum(1, keepdims=True)
-        return e * d + (e * c - np.sqrt(1 - e**2 * (1 - c**2))) * m
-
-    def lobe(axis):  # the normalized cos^p lobe around each axis
-        u1, u2 = rng.random(n), rng.random(n)
-        c = u1 ** (1 / (p + 1))
-        s = np.sqrt(1 - c**2)
-        a = np.cross(axis, [0.0, 1.0, 0.0])
-        a /= np.linalg.norm(a, axis=1, keepdims=True)
-        b = np.cross(axis, a)
-        return (c[:, None] * axis + (s * np.cos(2 * np.pi * u2))[:, None] * a
-                + (s * np.sin(2 * np.pi * u2))[:, None] * b)
-
-    down = np.tile([0.0, 0.0, -1.0], (n, 1))  # both faces at normal incidence: t = -z
-    inside = lobe(down)  # in: a lobe around t = -z; out: refracted, then a lobe around it
-    out_dir = refract(inside, np.tile([0.0, 0.0, 1.0], (n, 1)), eta)
-    glossy = lobe(out_dir)
-    var_glossy = np.var(glossy[:, 0])
-
-    def beckmann(q):
-        alpha = float(lobes.walter_alpha(q))
-        slopes = rng.normal(0.0, alpha / math.sqrt(2), (n, 2))
-        m = np.stack([-slopes[:, 0], -slopes[:, 1], np.ones(n)], 1)
-        return m / np.linalg.norm(m, axis=1, keepdims=True)
+    def glossy(d, normal, e):  # a cos^p lobe around the Snell direction
+        return _cos_lobe(rng, _refract(d, normal, e), p)
 
     def micro(q):
-        inside = refract(down, beckmann(q), 1 / eta)
-        return refract(inside, beckmann(q), eta)  # leaving the back face (its normal -z)
+        return lambda d, normal, e: _refract(d, _facet(rng, normal, q), e)
 
-    slab = np.var(micro(float(cls.slab_half_vector_exponent(p, eta)))[:, 0])
-    mean = np.var(micro(float(cls.half_vector_exponent(p, eta)))[:, 0])
-    print(f"exit variance / the glossy model's: slab q {slab / var_glossy:.4f}, mean q "
-          f"{mean / var_glossy:.4f}")
-    assert slab / var_glossy == pytest.approx(1.0, abs=0.03)
-    assert 1 - mean / var_glossy == pytest.approx(0.15, abs=0.03)
+    var = np.var(_through(shape, eta, glossy, n)[:, 0])
+    matched = np.var(_through(shape, eta, micro(q), n)[:, 0]) / var
+    mean = np.var(_through(shape, eta, micro(float(cls.half_vector_exponent(p, eta))),
+                           n)[:, 0]) / var
+    print(f"{shape}: exit variance / the glossy model's: q {matched:.4f}, mean {mean:.4f}")
+    assert matched == pytest.approx(1.0, abs=0.03)
+    if shape == "slab":
+        assert 1 - mean == pytest.approx(0.15, abs=0.03)
+    else:
+        assert mean - 1 == pytest.approx(0.23, abs=0.04)
 
 
 def test_two_glasses_named_bk7():

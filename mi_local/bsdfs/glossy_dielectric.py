@@ -132,15 +132,20 @@ mapping takes the arithmetic mean of the two crossings' exponents,
 q = p (k_in^2 + k_out^2) / 2 = p (eta - 1)^2 (eta^2 + 1) / (2 eta^2)
 (0.181 p for eta = 1.5) and alpha = sqrt(2 / (q + 2)), about 2.4x the
 Blinn-Phong sqrt(2 / (p + 2)). That mean is a heuristic, derived for no
-geometry: the q that makes the exit spread equal depends on the path. Through a
-slab at normal incidence the deviation gained entering is multiplied by eta
-leaving, so the glossy model's exit variance per axis is (eta^2 + 1) / p and the
-microfacet model's 2 (eta - 1)^2 / q: q = 2 p (eta - 1)^2 / (eta^2 + 1)
-(``GlossyDielectric.slab_half_vector_exponent``; 0.154 p for eta = 1.5; a Monte
-Carlo through the slab in tests/test_lobe_facts.py confirms it, and puts the
-mean's exit variance 15 % off at p = 1000). The mapping keeps the mean; a
-sphere's rays meet other geometries. (The reflected lobe alone, around the mirror
-direction, would be q = 4p, as ``phong``'s.) The two models are not equal: the cos^p lobe around t is
+geometry: the q that makes the exit spread equal depends on the path. Small
+angles, both crossings at normal incidence: if leaving multiplies the inside
+deviation by g, the glossy model's exit variance per axis is (g^2 + 1) / p and
+the microfacet model's (eta - 1)^2 ((g / eta)^2 + 1) / q, so
+q = p (eta - 1)^2 (1 + (g / eta)^2) / (1 + g^2)
+(``GlossyDielectric.two_crossing_exponent``). A slab has g = eta:
+q = 2 p (eta - 1)^2 / (eta^2 + 1), 0.154 p for eta = 1.5; a sphere's central ray
+g = 2 - eta (the back face's normal turns by twice the inside angle): 0.222 p.
+The mean, 0.181 p, lies between them (a Monte Carlo through the slab and the
+sphere in tests/test_lobe_facts.py confirms both within 1 % at p = 1000, and
+with the mean the microfacet exit variance is 15 % low through the slab and 23 %
+high along the sphere's central ray); the mapping keeps it, a heuristic.
+(The reflected lobe alone, around the mirror direction, would be q = 4p, as
+``phong``'s.) The two models are not equal: the cos^p lobe around t is
 symmetric while a microfacet transmission lobe is not, and the cut lobes lose
 energy at grazing angles. The limits of the absorption are those of
 ``absorbingdielectric``.
@@ -215,12 +220,15 @@ class GlossyDielectric(DielectricInterface):
         return np.asarray(p, dtype=float) * 0.5 * (k_in**2 + k_out**2)
 
     @classmethod
-    def slab_half_vector_exponent(cls, p, eta):
-        """The q that gives a slab at normal incidence the glossy model's exit spread:
-        2 p (eta - 1)^2 / (eta^2 + 1) (see the module docstring); the mapping does not
-        use it (:meth:`half_vector_exponent` is the heuristic mean)."""
-        eta = np.asarray(eta, dtype=float)
-        return 2.0 * np.asarray(p, dtype=float) * (eta - 1.0) ** 2 / (eta**2 + 1.0)
+    def two_crossing_exponent(cls, p, eta, gain):
+        """The q that gives a path through the glass the glossy model's exit spread, both
+        crossings at normal incidence, the exit multiplying the inside deviation by
+        ``gain``: p (eta - 1)^2 (1 + (gain / eta)^2) / (1 + gain^2) (module docstring;
+        ``gain`` = eta for a slab, 2 - eta for a sphere's central ray). The mapping does
+        not use it (:meth:`half_vector_exponent` is the heuristic mean)."""
+        eta, g = np.asarray(eta, dtype=float), np.asarray(gain, dtype=float)
+        return np.asarray(p, dtype=float) * (eta - 1.0) ** 2 * (1.0 + (g / eta) ** 2) / (
+            1.0 + g**2)
 
     @classmethod
     def walter_alpha(cls, p, eta=None):
