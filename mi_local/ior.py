@@ -238,7 +238,7 @@ ALIASES: dict[str, str] = {"bk7": "n-bk7", "sf11": "n-sf11"}
 #: of the same name
 DEPRECATED: dict[str, str] = {
     "bk7": ("int_glass=\"bk7\" is Schott's N-BK7 (n_d = 1.51680 relative to air), not "
-            "int_ior=\"bk7\" (Mitsuba's table: 1.5046); write int_glass=\"n-bk7\" (the "
+            "int_ior=\"bk7\" (Mitsuba's table: 1.5046, absolute); write int_glass=\"n-bk7\" (the "
             "alias \"bk7\" is deprecated)"),
 }
 

@@ -301,3 +301,29 @@ def test_ngan_answer_gives_shape_and_energy_as_the_image_verdicts_reasons():
         "p = 1000 at 0 deg)" in text
     sec = _lobe_section({"phong": [0.09, 0.09], "blinnphong": [0.04, 0.04]})
     assert "the image follows shape" in findings.answer(sec)
+
+
+def test_lobe_tables_are_declared_with_their_plots(tmp_path):
+    """phong_vs_microfacet declares the shape and energy tables; each has a row per model,
+    p and theta_i, and a plot that figures draws from results.json alone (replot twice:
+    one figure, not two)."""
+    from mi_local.experiments import phong_vs_microfacet as exp
+    from mi_local.study import figures
+    from mi_local.study.spec import BUDGETS
+
+    spec = exp.spec(BUDGETS["quick"])
+    tables = {t.name: t for t in spec.tables}
+    assert {"lobe_shape", "lobe_energy"} <= set(tables)
+    assert "shape" in spec.question and "energy" in spec.question
+    n = len(exp.MODELS) * len(exp.LOBE_PS) * len(exp.LOBE_THETAS)
+    section = {"name": "phong_vs_microfacet", "groups": [], "brdf": [], "tables": []}
+    for name in ("lobe_shape", "lobe_energy"):
+        columns, cells, numbers = tables[name].compute(BUDGETS["quick"])
+        assert len(cells) == n and all(len(c) == len(columns) for c in cells)
+        assert len(numbers["plot"]["series"]) == len(exp.MODELS) * len(exp.LOBE_PS)
+        section["tables"].append({"name": name, "numbers": numbers, "figures": []})
+    once = figures.replot(section, tmp_path)
+    twice = figures.replot(once, tmp_path)
+    for table in twice["tables"]:
+        assert len(table["figures"]) == 1
+        assert (tmp_path / table["figures"][0]["path"]).stat().st_size > 1000
