@@ -260,11 +260,21 @@ def test_a_measured_reference_plugs_into_the_lobe_measures():
     assert 0 < row["tv"][0] < 2 and row["reference_albedo"][0] > 0
 
 
+def _walter_pair(name: str, p: float, value: float) -> dict:
+    """A mapped pair whose squared bias at its own Walter alpha is ``value`` (+-20 %)."""
+    sq = {"value": value, "low": value * 0.8, "high": value * 1.2, "verdict": "differs",
+          "margin": 1e-3, "se": value * 0.2 / 2.365, "dof": 7}
+    return {"name": name, "x": p, "bias_sq": sq,
+            "convergence": {"bias": value + 0.01, "bias_significant": True,
+                            "time_to_target": 1.0, "time_stops_improving": None},
+            "mapping": {"walter": {"alpha": 0.1, "bias": value, "bias_sq": sq},
+                        "brdf_fit": {"alpha": 0.2, "bias": value, "bias_sq": sq},
+                        "best": "walter", "tied": ["walter"]}}
+
+
 def _lobe_section(image: dict[str, list[float]]) -> dict:
     """A phong_vs_microfacet section: the lobe_shape table measured here, and the image
     metric's squared biases at the own Walter alpha (two exponents)."""
-    from tests.test_study_science import _pair
-
     rows = []
     for model in ("phong", "blinnphong"):
         for p in (100.0, 1000.0):
@@ -276,7 +286,7 @@ def _lobe_section(image: dict[str, list[float]]) -> dict:
 
     def group(name, walter):
         return {"name": name, "title": name, "sweep": "p", "overlay": False, "note": "",
-                "pairs": [_pair(f"{name} {p}", p, w, w * 0.8, w * 1.2, "differs", w)
+                "pairs": [_walter_pair(f"{name} {p}", p, w)
                           for p, w in zip((100.0, 1000.0), walter, strict=True)]}
 
     return {"name": "phong_vs_microfacet", "tables": [

@@ -457,3 +457,40 @@ def test_image_weighted_fit_reaches_below_the_grid_fits_floor():
     narrow = brdf.fit_weighted(["phong"], ["ggx"], [10.0], wi, wo, np.ones(200), 48,
                                (0.5, 1.5))["fits"]["phong/ggx"]
     assert narrow["at_edge"] == [True] and narrow["alpha"][0] < 0.55
+
+
+def test_summary_time_to_target_rule():
+    """A sweep reaches 1% when its slowest step does; strategies when the fastest does."""
+    from mi_local.study.report import summary_rows
+
+    def group(overlay, times):
+        return {"name": "g", "title": "g", "sweep": "p", "overlay": overlay,
+                "pairs": [{"x": float(i), "name": f"p{i}", "empirical": f"e{i}",
+                           "convergence": {"bias": 0.001, "bias_significant": True,
+                                           "time_to_target": t, "time_stops_improving": 0.5,
+                                           "time_to_target_seeds": [t * 0.97, t, t * 1.03]
+                                           if t else [None] * 3}}
+                          for i, t in enumerate(times)]}
+
+    sections = [{"name": "s", "groups": [group(False, [0.2, 9.0]), group(True, [0.2, 9.0]),
+                                         group(False, [0.2, None])]}]
+    sweep, overlay, unreached = summary_rows(sections)
+    assert sweep["time_to_1pct"] == 9.0
+    assert overlay["time_to_1pct"] == 0.2
+    assert unreached["time_to_1pct"] is None
+    assert "stops improving after 500 ms" in sweep["finding"]
+    # a strategy that ties with the reference at every equal time is not ranked by its time
+    tie = group(True, [0.2, 0.21, 0.5])
+    for i, pair in enumerate(tie["pairs"]):
+        pair["reference"] = "e0"
+        pair["convergence"]["equal_time"] = [{"winner": "tie" if i == 1 else "physical"}]
+    (row,) = summary_rows([{"name": "s", "groups": [tie]}])
+    # e1's 5 % lag is inside the seeds' 3 % timing spread: no first place between them
+    assert row["finding"] == ("e0 is fastest to 1% relMSE (200 ms), tied within the seeds' "
+                              "timing noise with e1; e1 1.05x its time (a tie with e0 at every "
+                              "equal time); e2 2.50x its time")
+    for pair in tie["pairs"][1:]:  # a clear lead: e1 at 2x, with the same spread
+        pair["convergence"]["time_to_target_seeds"] = [
+            t * 2 for t in pair["convergence"]["time_to_target_seeds"]]
+    (row,) = summary_rows([{"name": "s", "groups": [tie]}])
+    assert row["finding"].startswith("e0 reaches 1% relMSE first (200 ms)")

@@ -19,78 +19,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from mi_local.study.results_header import CacheInfo, Cluster, Header, Worker
 from mi_local.study.shape import ShapeError, absent, build, schema_of, to_json
 
-__all__ = ["ShapeError", "build", "schema", "to_json"]
+__all__ = ["CacheInfo", "Cluster", "Header", "ShapeError", "Worker", "build", "schema",
+           "to_json"]
 
 SCHEMA_ID = "mi_local/study/results.schema.json"
 MAPPINGS = Literal["walter", "brdf_fit", "brdf_image", "image_fit"]
-
-
-# ------------------------------------------------------------------ header
-
-
-@dataclass
-class CacheInfo:
-    """The render cache of the run."""
-
-    root: str
-    """the cache folder"""
-    hits: int
-    """entries read from the cache"""
-    rendered: int
-    """renders made by this run"""
-    damaged_recomputed: int
-    """damaged entries found and made again"""
-
-
-@dataclass
-class Worker:
-    address: str
-    host: str | None
-    threads: int | None
-
-
-@dataclass
-class Cluster:
-    """The Dask cluster of a ``--workers`` or ``--scheduler`` run."""
-
-    scheduler: str
-    """the scheduler's address"""
-    local: bool
-    """a ``--workers`` LocalCluster"""
-    workers: list[Worker]
-    client_wait_seconds: float | None = absent()
-    """seconds the client waited for the cluster's results; in the rest of the wall time
-    it worked itself (planning, reduction, figures, the page)"""
-
-
-@dataclass
-class Header:
-    """What ran, where, and how long."""
-
-    mi_local: str
-    mitsuba: str
-    drjit: str
-    llvm: str
-    """the libLLVM drjit loaded"""
-    variant: str
-    cpu: str
-    cores: int | None
-    threads: int
-    """drjit's thread count"""
-    python: str
-    date: str
-    budget: str
-    """tiny, quick or full"""
-    seed: int
-    """the run's seed (mi-local report --seed): every render's seed derives from it"""
-    parts: int
-    """independent parts of each converged image (the squared biases' jackknife units)"""
-    wall_seconds: float
-    cache: CacheInfo
-    cluster: Cluster | None = absent()
-    """on a cluster run only"""
 
 
 # ------------------------------------------------------------------ numbers
