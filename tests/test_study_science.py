@@ -161,37 +161,36 @@ def _parts(rng, truth, sigma, k=8, common=None):
 
 
 def test_bias_sq_is_unbiased_and_its_interval_measures_the_noise():
-    """Synthetic parts with a known relative bias, noise and a weight made of the
-    reference's own parts (the production estimator, weight included): the mean over
-    trials is the true squared bias, the jackknife SE matches the spread of the
-    estimates over trials, and the 95 % interval covers the truth about 95 % of the
-    time; the older estimator (weight = the mean of the very renders it divides) and
-    an interval over tiles fail the same checks."""
+    """Synthetic parts with a known relative bias and noise, weighted by an independent
+    render of the reference, as in production (each trial draws its own weight, as
+    each --seed does): the mean over trials is the true squared bias, the reported SE
+    matches the spread of the estimates over trials, and the 95 % interval covers the
+    truth about 95 % of the time; the older estimator (weight = the mean of the very
+    renders it divides) is off by more than its noise."""
     rng = np.random.default_rng(7)
     truth_r = np.full((16, 16, 3), 0.5)
     # a bias that varies across the image: its spread across pixels is no uncertainty
     truth_e = truth_r * (1.0 + 0.1 * rng.uniform(-1, 1, truth_r.shape) + 0.05)
     sigma = 0.2
-    est, ses = [], []
     trials = 400
+    est, ses, truths = [], [], []
     for _ in range(trials):
         e, r = _parts(rng, truth_e, sigma), _parts(rng, truth_r, sigma)
-        sq = bias.bias_sq(e, r)
+        w = truth_r + rng.normal(0, sigma / 4, truth_r.shape)  # the weight's own render
+        sq = bias.bias_sq(e, r, w)
+        assert sq["dof"] == pytest.approx(7)
         est.append(sq["value"])
         ses.append(sq["se"])
-        assert sq["dof"] == 7
+        truths.append(float(((truth_e - truth_r) ** 2 / (w + bias.RELMSE_EPS) ** 2).mean()))
     est = np.asarray(est)
-    # the estimand: b^2 E[1 / (w + eps)^2] with w the mean of K - 2 = 6 reference parts
-    w = truth_r[None] + rng.normal(0, sigma / math.sqrt(6), (20000, 1, 1, 1))
-    inv = float((1.0 / (w + bias.RELMSE_EPS) ** 2).mean())
-    true = float(((truth_e - truth_r) ** 2).mean() * inv)
+    true = float(np.mean(truths))
     assert abs(est.mean() - true) < 3 * est.std() / math.sqrt(trials)
     spread = est.std(ddof=1)
     assert 1 / 1.25 < float(np.sqrt(np.mean(np.square(ses)))) / spread < 1.25
     ivs = [bias.with_interval({"value": v, "se": se, "dof": 7}) for v, se in zip(est, ses)]
-    coverage = np.mean([iv["low"] <= true <= iv["high"] for iv in ivs])
+    coverage = np.mean([iv["low"] <= t <= iv["high"] for iv, t in zip(ivs, truths)])
     assert 0.90 <= coverage <= 0.99
-    # the older estimator: weight = mean(r1, r2) of the renders it divides: biased low
+    # the older estimator: weight = mean(r1, r2) of the renders it divides: off
     old = []
     for _ in range(400):
         e, r = _parts(rng, truth_e, 0.1, 2), _parts(rng, truth_r, 0.1, 2)
@@ -210,14 +209,15 @@ def test_a_true_zero_is_centred_on_zero():
     truth = np.full((16, 16, 3), 0.4) * (1 + 0.2 * rng.uniform(-1, 1, (16, 16, 3)))
     values, holds = [], 0
     for _ in range(300):
-        sq = bias.bias_sq(_parts(rng, truth, 0.3), _parts(rng, truth, 0.1))
+        sq = bias.bias_sq(_parts(rng, truth, 0.3), _parts(rng, truth, 0.1),
+                          truth + rng.normal(0, 0.05, truth.shape))
         values.append(sq["value"])
         holds += sq["low"] <= 0 <= sq["high"]
     below = sum(v < 0 for v in values)
     assert 120 <= below <= 180  # a sign test at about 3.5 sigma
     assert 0.90 <= holds / 300 <= 0.99
     same = _parts(rng, truth, 0.3)
-    zero = bias.bias_sq(same, same.copy())
+    zero = bias.bias_sq(same, same.copy(), truth)
     assert (zero["value"], zero["low"], zero["high"], zero["se"], zero["verdict"]) == (
         0, 0, 0, 0, "agrees")
 
@@ -225,14 +225,14 @@ def test_a_true_zero_is_centred_on_zero():
 def test_bias_sq_verdicts_and_part_count():
     rng = np.random.default_rng(1)
     w = np.full((32, 32, 3), 0.5)
-    far = bias.bias_sq(_parts(rng, w * 1.5, 0.05), _parts(rng, w, 0.05))
+    far = bias.bias_sq(_parts(rng, w * 1.5, 0.05), _parts(rng, w, 0.05), w)
     assert far["verdict"] == "differs" and far["low"] > bias.EQUIVALENCE_MARGIN
-    near = bias.bias_sq(_parts(rng, w * 1.01, 0.01), _parts(rng, w, 0.01))
+    near = bias.bias_sq(_parts(rng, w * 1.01, 0.01), _parts(rng, w, 0.01), w)
     assert near["verdict"] == "agrees" and near["high"] < bias.EQUIVALENCE_MARGIN
-    noisy = bias.bias_sq(_parts(rng, w * 1.03, 2.0), _parts(rng, w, 2.0))
+    noisy = bias.bias_sq(_parts(rng, w * 1.03, 2.0), _parts(rng, w, 2.0), w)
     assert noisy["verdict"] == "undecided"
     with pytest.raises(ValueError, match="at least 4 parts"):
-        bias.bias_sq(_parts(rng, w, 0.1, 2), _parts(rng, w, 0.1, 2))
+        bias.bias_sq(_parts(rng, w, 0.1, 2), _parts(rng, w, 0.1, 2), w)
 
 
 def test_paired_difference_is_calibrated_and_sharper_than_independent():
@@ -244,9 +244,8 @@ def test_paired_difference_is_calibrated_and_sharper_than_independent():
     diffs, ses, indep = [], [], []
     for _ in range(300):
         e = _parts(rng, w * 1.2, 0.2)
-        ref = _parts(rng, w, 0.05)
         a, b = _parts(rng, w * 1.05, 0.05), _parts(rng, w * 1.1, 0.05)
-        ta, tb = bias.bias_terms(e, a, ref), bias.bias_terms(e, b, ref)
+        ta, tb = bias.bias_terms(e, a, w), bias.bias_terms(e, b, w)
         d = bias.difference(ta, tb)
         diffs.append(d["value"])
         ses.append(d["se"])
@@ -260,11 +259,11 @@ def test_paired_difference_is_calibrated_and_sharper_than_independent():
 def test_signed_difference_says_which_side_is_brighter():
     rng = np.random.default_rng(3)
     w = np.full((16, 16, 3), 0.5)
-    bright = bias.signed(_parts(rng, w * 1.02, 0.05), _parts(rng, w, 0.05))
+    bright = bias.signed(_parts(rng, w * 1.02, 0.05), _parts(rng, w, 0.05), w)
     assert bright["verdict"] == "empirical brighter" and bright["low"] > 0
-    dark = bias.signed(_parts(rng, w * 0.98, 0.05), _parts(rng, w, 0.05))
+    dark = bias.signed(_parts(rng, w * 0.98, 0.05), _parts(rng, w, 0.05), w)
     assert dark["verdict"] == "physical brighter"
-    values = [bias.signed(_parts(rng, w, 0.3), _parts(rng, w, 0.3)) for _ in range(200)]
+    values = [bias.signed(_parts(rng, w, 0.3), _parts(rng, w, 0.3), w) for _ in range(200)]
     assert 0.9 <= np.mean([v["low"] <= 0 <= v["high"] for v in values]) <= 0.99
 
 
@@ -279,12 +278,12 @@ def test_mappings_tie_unless_one_wins_outside_the_paired_interval():
         return w * (1 + (alpha - 0.1)) + rng.normal(0, 0.02, (count, *w.shape))
 
     out = mapping.compare({"walter": 0.1, "brdf_fit": 0.3, "brdf_image": 0.1001}, render_at,
-                          emp, ref, 8, 8)
+                          emp, ref, w, 8, 8)
     assert out["best"] in ("walter", "brdf_image", "image_fit")
     assert "brdf_fit" not in out["tied"] and len(out["tied"]) >= 2
     assert out["differences"]["brdf_fit"]["low"] > 0
     assert out["differences"]["brdf_fit"]["verdict"] == "higher"
-    assert out["brdf_fit"]["bias"] == pytest.approx(bias.bias_sq(emp, ref)["value"])
+    assert out["brdf_fit"]["bias"] == pytest.approx(bias.bias_sq(emp, ref, w)["value"])
     lo, hi = out["image_fit"]["bracket"]  # around the best closed form, 2.5x either way
     assert lo == pytest.approx(0.1 / 2.5, rel=0.01) and hi == pytest.approx(0.25, rel=0.01)
     # the image-space fit is the best point the search evaluated, closed forms included

@@ -3,21 +3,27 @@
 Each side of a pair renders its converged image as K independent **parts**
 (:attr:`mi_local.study.spec.Budget.parts`; part i of both sides shares a seed, so
 models that compute the same thing the same way give identical parts). With
-d_i = e_i - r_i the difference of part i and W the reference's parts,
+d_i = e_i - r_i the difference of part i and w an image of the reference that
+enters no product (the mean of the top rungs of the reference's timed ladders:
+their own seeds),
 
-    U = mean over parts i < j of  mean over pixels of  d_i d_j / (w_ij + eps)^2,
-    w_ij = the mean of the reference's parts other than i and j,
+    U = mean over parts i < j of  mean over pixels of  d_i d_j / (w + eps)^2
 
-is an unbiased estimate of the squared relative bias
-theta = mean(b^2 E[1 / (w + eps)^2]) (b = E[e] - E[r] per pixel and channel; w a
-reference image of K - 2 parts' samples): d_i and d_j are independent with mean b,
-and the weight shares no render with the product it divides. The renders' own
-variance and the weight's correlation with them (a ratio bias: the older two-half
-estimator divided by the mean of the very renders it multiplied) are both gone.
+is an unbiased estimate of the squared relative bias theta = mean(b^2 / (w + eps)^2)
+(b = E[e] - E[r] per pixel and channel): d_i and d_j are independent with mean b,
+and w is fixed given its own renders. Another seed renders another weight, and the
+estimand moves with it, so the weight's noise is part of the estimate's. The renders' own variance and the weight's
+correlation with them (a ratio bias: the older two-half estimator divided by the
+mean of the very renders it multiplied) are both gone. A weight made of the other
+parts (w_ij: the reference's parts but i and j) was tried first: it is unbiased
+too, but it couples every pair of parts through the weights, and the variance
+estimator below then overstated the noise 2x on real renders (measured: 0.0098
+against a spread of 0.0050 over 16 reseeded repeats; 0.0074 against 0.0082 with a
+fixed weight).
 
-Its uncertainty is Monte Carlo noise only, measured over the parts (the independent
-units; K - 1 degrees of freedom) by the U-statistic's own variance estimator
-(:func:`estimate`). How the true bias varies across the image is not uncertainty:
+Its uncertainty is Monte Carlo noise only: the parts' (the independent units, K - 1
+degrees of freedom) by the U-statistic's own variance estimator, and the weight's by
+the jackknife over its renders (:func:`estimate`). How the true bias varies across the image is not uncertainty:
 the estimand is the mean over a fixed set of pixels. Contrasts of several
 estimates that share parts (two mappings measured against the same empirical
 parts, two models against the same reference) are estimated the same way, paired
@@ -79,49 +85,63 @@ def as_parts(parts: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class Terms:
     """The kernel values of a squared-bias U-statistic over K parts: ``pairs[i, j]``
-    (i < j; NaN elsewhere) the mean over pixels and channels of d_i d_j / (w_ij + eps)^2.
-    Linear in the products, so two estimates over the same parts subtract pair by
-    pair: a paired contrast."""
+    (i < j; NaN elsewhere) the mean over pixels and channels of d_i d_j / (w + eps)^2
+    with w the mean of the Q weight renders, and ``left[q]`` the same with weight
+    render q left out (the weight's own noise, by the jackknife over its renders).
+    Linear in the products, so two estimates over the same parts and weights subtract
+    pair by pair: a paired contrast."""
 
     pairs: np.ndarray
+    left: np.ndarray
 
     @property
     def parts(self) -> int:
         return self.pairs.shape[0]
 
     def __sub__(self, other: Terms) -> Terms:
-        return Terms(self.pairs - other.pairs)
+        return Terms(self.pairs - other.pairs, self.left - other.left)
+
+
+def _pair_means(d: np.ndarray) -> np.ndarray:
+    """(K, K): the mean over pixels and channels of d_i d_j for i < j (NaN elsewhere)."""
+    flat = d.reshape(d.shape[0], -1)
+    out = (flat @ flat.T) / flat.shape[1]
+    out[np.tril_indices(d.shape[0])] = np.nan
+    return out
 
 
 def bias_terms(emp: Sequence[np.ndarray] | np.ndarray, ref: Sequence[np.ndarray] | np.ndarray,
-               weight: Sequence[np.ndarray] | np.ndarray | None = None) -> Terms:
+               weights: Sequence[np.ndarray] | np.ndarray) -> Terms:
     """The :class:`Terms` of the squared relative bias between ``emp`` and ``ref``, K parts
-    each (part i of both independent of every other part), relative to the parts of
-    ``weight`` (default ``ref``; a mapping's renders are weighted by the pair's reference
-    parts, so every mapping of a pair has the same estimand)."""
+    each (part i of both independent of every other part), relative to the mean of
+    ``weights``: Q renders of the reference that enter no product (the study's are the
+    top rungs of the reference's timed ladders, rendered with their own seeds); one
+    image is Q = 1 (its noise then goes unmeasured)."""
     e, r = as_parts(emp), as_parts(ref)
-    w = r if weight is None else as_parts(weight)
-    k = e.shape[0]
-    if r.shape != e.shape or w.shape != e.shape:
-        raise ValueError(f"parts of different shapes: {e.shape}, {r.shape}, {w.shape}")
+    if r.shape != e.shape:
+        raise ValueError(f"parts of different shapes: {e.shape}, {r.shape}")
+    w = np.asarray(weights, np.float64)
+    w = w.reshape((-1, *e.shape[1:]))
+    q = w.shape[0]
     d = e - r
+    pairs = _pair_means(d / (w.mean(axis=0) + RELMSE_EPS))
     total = w.sum(axis=0)
-    pairs = np.full((k, k), np.nan)
-    for i, j in combinations(range(k), 2):
-        weight_ij = (total - w[i] - w[j]) / (k - 2)
-        pairs[i, j] = float((d[i] * d[j] / (weight_ij + RELMSE_EPS) ** 2).mean())
-    return Terms(pairs)
+    left = np.stack([_pair_means(d / ((total - w[m]) / (q - 1) + RELMSE_EPS))
+                     for m in range(q)]) if q > 1 else np.empty((0, *pairs.shape))
+    return Terms(pairs, left)
 
 
 def estimate(terms: Terms) -> dict:
     """{value, se, dof}: the U-statistic U = mean over i < j of h_ij and its standard error
-    of Monte Carlo noise, from Hoeffding's decomposition
+    of Monte Carlo noise: the parts' share from Hoeffding's decomposition
     Var U = 2 (2 (K - 2) zeta_1 + zeta_2) / (K (K - 1)), zeta_1 = Cov(h_ij, h_ik),
     zeta_2 = Var h_ij, each estimated without bias by U-statistics over distinct
-    indices (zeta_1 truncated at 0: it is a variance). The delete-one jackknife, tried
-    first, overstated the noise 1.5-1.7x where the bias is small beside the noise (a
-    near-degenerate kernel; measured in tests/test_study_science.py). K - 1 degrees of
-    freedom."""
+    indices (zeta_1 truncated at 0: it is a variance), plus the weight's share, the
+    delete-one jackknife over the weight's Q renders (the estimand, mean b^2 / (w +
+    eps)^2, moves with the weight: another seed renders another weight). Degrees of
+    freedom by Welch-Satterthwaite from K - 1 and Q - 1. The delete-one jackknife over
+    the parts, tried first, overstated the noise 1.5-1.7x where the bias is small
+    beside the noise (a near-degenerate kernel; tests/test_study_science.py)."""
     k = terms.parts
     h = np.nan_to_num(terms.pairs, nan=0.0)
     h = h + h.T  # symmetric, zero diagonal
@@ -138,8 +158,16 @@ def estimate(terms: Terms) -> dict:
     mean_disjoint = disjoint / (m * (k - 2) * (k - 3) / 2)  # E[h_ij h_kl] = theta^2
     zeta1 = max(mean_shared - mean_disjoint, 0.0)
     zeta2 = max(mean_sq - mean_disjoint, 0.0)
-    var = 2.0 * (2.0 * (k - 2) * zeta1 + zeta2) / (k * (k - 1))
-    return {"value": value, "se": math.sqrt(var), "dof": k - 1}
+    var_parts = 2.0 * (2.0 * (k - 2) * zeta1 + zeta2) / (k * (k - 1))
+    q = terms.left.shape[0]
+    var_weight = 0.0
+    if q > 1:
+        u = np.array([float(np.nanmean(x)) for x in terms.left])
+        var_weight = (q - 1) / q * float(((u - u.mean()) ** 2).sum())
+    var = var_parts + var_weight
+    den = var_parts**2 / (k - 1) + (var_weight**2 / (q - 1) if q > 1 else 0.0)
+    dof = var**2 / den if den > 0 else float(k - 1)
+    return {"value": value, "se": math.sqrt(var), "dof": dof}
 
 
 def with_interval(est: dict) -> dict:
@@ -166,10 +194,12 @@ def equivalence(est: dict, margin: float = EQUIVALENCE_MARGIN) -> dict:
 
 
 def bias_sq(emp: Sequence[np.ndarray] | np.ndarray, ref: Sequence[np.ndarray] | np.ndarray,
-            margin: float = EQUIVALENCE_MARGIN) -> dict:
-    """The squared relative bias between two models' converged parts: value, its 95 %
-    interval of Monte Carlo noise, se, dof and the equivalence verdict."""
-    return equivalence(estimate(bias_terms(emp, ref)), margin)
+            weights: Sequence[np.ndarray] | np.ndarray, margin: float = EQUIVALENCE_MARGIN
+            ) -> dict:
+    """The squared relative bias between two models' converged parts relative to the
+    mean of ``weights`` (:func:`bias_terms`): value, its 95 % interval of Monte Carlo
+    noise, se, dof and the equivalence verdict."""
+    return equivalence(estimate(bias_terms(emp, ref, weights)), margin)
 
 
 def difference(a: dict | Terms, b: dict | Terms) -> dict:
@@ -191,17 +221,16 @@ def difference(a: dict | Terms, b: dict | Terms) -> dict:
     return out
 
 
-def signed(emp: Sequence[np.ndarray] | np.ndarray, ref: Sequence[np.ndarray] | np.ndarray
-           ) -> dict:
+def signed(emp: Sequence[np.ndarray] | np.ndarray, ref: Sequence[np.ndarray] | np.ndarray,
+           weights: Sequence[np.ndarray] | np.ndarray) -> dict:
     """The signed mean relative difference mean((e - r) / (w + eps)) over pixels and
-    channels, which side is brighter: each part's difference weighted by the mean of the
-    reference's other parts, averaged over parts, with Student's interval over the K
-    parts' values; ``verdict`` ``empirical brighter``, ``physical brighter`` or ``tie``."""
+    channels (w the mean of ``weights``), which side is brighter: one value per part,
+    with Student's interval over the K parts; ``verdict`` ``empirical brighter``,
+    ``physical brighter`` or ``tie``."""
     e, r = as_parts(emp), as_parts(ref)
     k = e.shape[0]
-    total = r.sum(axis=0)
-    per_part = np.array([((e[i] - r[i]) / ((total - r[i]) / (k - 1) + RELMSE_EPS)).mean()
-                         for i in range(k)])
+    w = np.asarray(weights, np.float64).reshape((-1, *e.shape[1:])).mean(axis=0)
+    per_part = ((e - r) / (w + RELMSE_EPS)).reshape(k, -1).mean(axis=1)
     se = float(per_part.std(ddof=1) / math.sqrt(k))
     out = with_interval({"value": float(per_part.mean()), "se": se, "dof": k - 1})
     out["verdict"] = ("physical brighter" if out["high"] < 0 else

@@ -203,7 +203,7 @@ def ladder_unit(r: Renderer, inputs: Mapping, jobs: Sequence[Job],
     by pass in turn, B first for odd seeds; every pass repeated until its timing covers
     ``min_timing``. ``parts``: each target converged key -> its parts' keys (in
     ``inputs``). Seed index 0 keeps its rung images (for the equal-time images); the
-    others keep only their numbers."""
+    others keep their top rung (a weight render of the squared biases)."""
     converged = {t: mean_image([inputs[k][0] for k in keys]) for t, keys in parts.items()}
     todo = list(jobs)
     if todo[0].seed % 2:
@@ -236,7 +236,9 @@ def ladder_unit(r: Renderer, inputs: Mapping, jobs: Sequence[Job],
     for job, st in zip(todo, states, strict=True):
         relmse = {t: [metrics.relmse(x, converged[t]) for x in st["rungs"]]
                   for t in job.targets}
-        image = np.stack(st["rungs"]) if job.seed == 0 else np.zeros(1, np.float32)
+        # every rung of seed 0 (the equal-time images), the top rung of the others (the
+        # squared biases' weight renders)
+        image = np.stack(st["rungs"] if job.seed == 0 else st["rungs"][-1:])
         out[job.key] = image, {
             "times": st["times"], "pass_seconds": st["pass"], "repeats": st["repeats"],
             "timed_seconds": st["timed"], "relmse": relmse, "spp": b.ladder(),
@@ -252,12 +254,14 @@ def fit_unit(r: Renderer, inputs: Mapping, key: str, job: Job, pp: PairPlan,
     (:func:`mi_local.study.mapping.compare`): the model's own Walter mapping, the
     BRDF-space grid fit (the pair's own alpha: its bias is the pair's ``bias_sq``),
     the image-weighted BRDF fit where the experiment has one, and the image-space fit,
-    each with its squared bias relative to the pair's physical converged parts.
-    ``job`` renders the reference's scene; ``inputs`` hold both sides' parts."""
+    each with its squared bias against the empirical converged parts.
+    ``job`` renders the reference's scene; ``inputs`` hold both sides' parts and the
+    reference's ladders (their top rungs weight every squared bias)."""
     b = r.budget
     name, fitted = pp.fitted.parameter, pp.fitted.alpha
     emp = np.stack([inputs[k][0] for k in pp.empirical.parts])
     ref = np.stack([inputs[k][0] for k in pp.reference.parts])
+    weights = np.stack([inputs[k][0][-1] for k in pp.reference.weights])  # in no product
     spp = fit_spp(b)
     r.say(f"{job.experiment}: image-space fit {pp.pair.name}")
 
@@ -270,8 +274,8 @@ def fit_unit(r: Renderer, inputs: Mapping, key: str, job: Job, pp: PairPlan,
                          for i in range(count)])
 
     out = {"parameter": name, "model": fitted.model, "distribution": fitted.distribution,
-           "p": fitted.p, **mapping_mod.compare(dict(alphas), render_at, emp, ref, spp,
-                                                IMAGE_FIT_ITERS)}
+           "p": fitted.p, **mapping_mod.compare(dict(alphas), render_at, emp, ref, weights,
+                                                spp, IMAGE_FIT_ITERS)}
     return {key: (np.zeros(1, np.float32), {"mapping": out})}
 
 
@@ -346,7 +350,7 @@ def _fit(plan: ExperimentPlan, pp: PairPlan) -> Unit:
     job = Job(conv, pair.reference, skey, 0, 0, "fit", plan.name,
               traverse=traverse_keys(pair.reference))
     return Unit("fit", (key,), fit_unit, (key, job, pp, alphas),
-                (*pp.empirical.parts, *pp.reference.parts), plan.name,
+                (*pp.empirical.parts, *pp.reference.parts, *pp.reference.weights), plan.name,
                 f"image-space fit {pair.name}")
 
 

@@ -6,7 +6,7 @@ the model's own Walter mapping, the BRDF-space grid fit, the image-weighted
 BRDF fit and the image-space fit (a golden-section search on log alpha). Each
 gets the squared relative bias of :mod:`mi_local.study.bias`: a U-statistic over
 the K empirical converged parts and K independent physical parts at that alpha,
-weighted by the pair's reference parts. Every mapping meets the same empirical
+relative to the pair's weight image. Every mapping meets the same empirical
 parts and weights, so the differences between mappings are paired, part by part.
 
 Plain computation: the executor's fit unit passes a function that renders the
@@ -36,28 +36,29 @@ MAPPING_KEYS = ("walter", "brdf_fit", "brdf_image", "image_fit")
 
 
 def compare(alphas: dict[str, float], render_at: Callable[[float, str], np.ndarray],
-            emp: np.ndarray, ref: np.ndarray, spp: int, iters: int) -> dict:
+            emp: np.ndarray, ref: np.ndarray, weights: np.ndarray, spp: int, iters: int
+            ) -> dict:
     """Search the image-space alpha and measure every mapping.
 
     ``alphas``: mapping name -> alpha (``brdf_fit`` among them: the pair's own alpha,
     measured by the pair's own converged parts ``ref``); ``emp``: the empirical
     converged parts; ``render_at(alpha, stream)``: the physical side at that alpha,
     two renders of the ``search`` stream or K parts of the ``measure`` stream (other
-    seeds: the search's luck does not carry into the measured bias).
+    seeds: the search's luck does not carry into the measured bias); ``weights``: the
+    pair's weight renders, which enter no product.
 
     The search's objective is :func:`~mi_local.study.bias.cross_relmse` of its two
-    renders against the two halves of ``emp``, weighted by the reference's converged
-    image (no render it divides). The closed-form mappings are evaluated on it first;
+    renders against the two halves of ``emp``, relative to the mean of ``weights``. The closed-form mappings are evaluated on it first;
     the golden-section search brackets the best of them by 2.5x either way, and the
     image-space fit is the best point evaluated, closed forms included, so it never
     loses to them on the search's own renders. Each mapping's squared bias is then
-    measured over K parts with :mod:`mi_local.study.bias` (weighted by the reference's
-    parts, so every mapping has one estimand); ``best`` is the lowest, ``differences``
+    measured over K parts with :mod:`mi_local.study.bias` (relative to ``weights``,
+    so every mapping has one estimand); ``best`` is the lowest, ``differences``
     each other's paired difference from it (jackknifed over parts) and ``tied`` the
     mappings whose difference is a tie (one name: it wins outside the noise)."""
     alphas = dict(alphas)
     e_halves = bias.halves(emp)
-    weight = bias.mean_image(ref)
+    weight = np.mean(weights, axis=0)
     objective: dict[float, float] = {}
 
     def f(log_alpha: float) -> float:
@@ -76,10 +77,10 @@ def compare(alphas: dict[str, float], render_at: Callable[[float, str], np.ndarr
     measured: dict[float, bias.Terms] = {}
     for k, a in alphas.items():
         if k == "brdf_fit":
-            terms[k] = bias.bias_terms(emp, ref)
+            terms[k] = bias.bias_terms(emp, ref, weights)
         else:  # a mapping at the same alpha as another is the same measurement
             if a not in measured:
-                measured[a] = bias.bias_terms(emp, render_at(a, "measure"), ref)
+                measured[a] = bias.bias_terms(emp, render_at(a, "measure"), weights)
             terms[k] = measured[a]
     same = {k for k, a in alphas.items() if k != "brdf_fit" and a == alphas["brdf_fit"]}
     for k in same:  # the fit landed on the pair's own alpha: measure it by the pair's parts

@@ -83,7 +83,7 @@ def ladder_key(setup: Setup, budget: Budget, k: int, targets: Sequence[str]) -> 
     struct = scenes.structure(setup, budget.res)
     return make_key({"structure": struct, "variant": variant(), "versions": versions(),
                      "params": dict(setup.params), "passes": budget.passes(), "ladder": k,
-                     "seed": seed_of(budget.seed, "ladder", k),
+                     "seed": seed_of(budget.seed, "ladder", k), "keeps": "top rung",
                      "min_timing": budget.min_timing, "targets": sorted(targets)})
 
 
@@ -168,6 +168,12 @@ class SetupPlan:
     @property
     def converged(self) -> str:
         return self.parts[0]
+
+    @property
+    def weights(self) -> tuple[str, ...]:
+        """The keys of the renders that weight the squared biases against this setup: its
+        ladders, whose top rungs are renders of their own seeds (no converged part)."""
+        return self.ladders
 
 
 @dataclass(frozen=True)

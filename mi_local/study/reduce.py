@@ -60,6 +60,12 @@ def converged(parts: tuple[str, ...], images: Mapping
     return bias.mean_image(stack), meta, stack
 
 
+def weight(pp: PairPlan, images: Mapping) -> np.ndarray:
+    """The renders that weight the pair's squared biases: the top rungs of the
+    reference's ladders (:attr:`~mi_local.study.plan.SetupPlan.weights`), stacked."""
+    return np.stack([images[k][0][-1] for k in pp.reference.weights])
+
+
 def group(plan: GroupPlan, budget: Budget, images: Mapping, fits: Mapping[str, dict],
           timed_by: bool = False, tick: Callable[[str], None] = lambda name: None
           ) -> tuple[results.GroupResult, list[tuple[np.ndarray, np.ndarray]], list[tuple]]:
@@ -91,8 +97,10 @@ def pair(budget: Budget, pp: PairPlan, images: Mapping, unbiased: bool = False,
     ekey, rkey = pp.empirical.converged, pp.reference.converged
     emp, emp_meta, e_parts = converged(pp.empirical.parts, images)
     ref, ref_meta, r_parts = converged(pp.reference.parts, images)
-    # part i of both sides shares a seed (common random numbers), parts are independent
-    squared = bias.bias_sq(e_parts, r_parts)
+    # part i of both sides shares a seed (common random numbers), parts are independent;
+    # the weight is a render that enters no product
+    w = weight(pp, images)
+    squared = bias.bias_sq(e_parts, r_parts, w)
     la = [images[k] for k in pp.empirical.ladders]
     lb = [images[k] for k in pp.reference.ladders]
     e_own = [m["relmse"][ekey] for _, m in la]
@@ -135,7 +143,7 @@ def pair(budget: Budget, pp: PairPlan, images: Mapping, unbiased: bool = False,
         metrics=results.build(results.Metrics, image_metrics, f"{pair.name}.metrics"),
         convergence=analysed,
         bias_sq=results.build(results.BiasSq, squared, f"{pair.name}.bias_sq"),
-        signed=results.build(results.Signed, bias.signed(e_parts, r_parts),
+        signed=results.build(results.Signed, bias.signed(e_parts, r_parts, w),
                              f"{pair.name}.signed"),
         speed_ratio=analysed.speed_ratio,
         converged_seconds=results.ConvergedSeconds(emp_meta["seconds"], ref_meta["seconds"]),
@@ -162,7 +170,8 @@ def contrasts(plans: Sequence[GroupPlan], images: Mapping) -> list[results.Contr
         if len(shared) < 2:
             continue
         ref = np.stack([images[k][0] for k in shared[0][1].reference.parts])
-        terms = [bias.bias_terms(np.stack([images[k][0] for k in pp.empirical.parts]), ref)
+        w = weight(shared[0][1], images)
+        terms = [bias.bias_terms(np.stack([images[k][0] for k in pp.empirical.parts]), ref, w)
                  for _, pp in shared]
         for (i, (ga, a)), (j, (gb, b)) in combinations(enumerate(shared), 2):
             if a.empirical.converged == b.empirical.converged:
