@@ -71,11 +71,12 @@ def convert(obj_path: str | Path, out_dir: str | Path, to: str = "physical", rul
     obj_path, out_dir = Path(obj_path), Path(out_dir)
     scene, materials = read_scene(obj_path, note)
     mi_local.register(variant)  # the faithful side's plugins, for the previews
-    baker = Baker(out_dir / "textures")
+    baker = Baker(out_dir / "textures", note)
     converted: dict[str, Converted] = {}
     for name, group in scene.groups.items():
         if name in materials:
-            converted[name] = mapping.convert_material(materials[name], rule, baker, note)
+            converted[name] = _checked(mapping.convert_material(materials[name], rule, baker,
+                                                                note), materials[name], note)
         elif name == obj.DEFAULT_MATERIAL:
             converted[name] = _default(name, "faces before any usemtl: a grey diffuse")
         else:
@@ -84,12 +85,13 @@ def convert(obj_path: str | Path, out_dir: str | Path, to: str = "physical", rul
                  "diffuse is used")
             converted[name] = _default(name, "material not found: a grey diffuse")
     records = {}
+    measured: dict[str, dict] = {}  # one preview per distinct pair of targets
     for name, c in converted.items():
         record = {"source": c.source, "target": c.physical if to == "physical" else c.faithful,
                   "faithful": c.faithful, "physical": c.physical, "emitter": c.emitter,
                   "mapping": c.mapping, "unmapped": c.unmapped, "notes": c.notes}
         if measure:
-            record["error"] = _error(c)
+            record["error"] = _error(c, measured)
         records[name] = record
     taken: set[str] = set()
     names = {name: writer.safe_name(name, taken) for name in converted}
@@ -104,13 +106,64 @@ def convert(obj_path: str | Path, out_dir: str | Path, to: str = "physical", rul
     return result
 
 
-def _error(c: Converted) -> dict:
+def _checked(c: Converted, mat: mtl.Material, warn) -> Converted:
+    """``c`` if Mitsuba loads both of its targets, else (with a warning naming the
+    material's FILE:LINE) the grey diffuse: a refused value never aborts a conversion."""
+    import mitsuba as mi
+
+    from mi_local.study.scenes import plugin_dict
+
+    def bare(spec):  # the XML-only keys dropped: what mi.load_dict takes
+        if isinstance(spec, dict):
+            return {k: bare(v) for k, v in spec.items() if k != "_tag"}
+        return spec
+
+    for side in ("faithful", "physical"):
+        try:
+            mi.load_dict(plugin_dict(bare(getattr(c, side))))
+        except Exception as exc:  # noqa: BLE001 - Mitsuba's refusal, whatever its type
+            why = (str(exc).strip().splitlines() or [type(exc).__name__])[-1][:200]
+            warn(f"{mat.stmt.at}: material {mat.name!r}: Mitsuba refuses its {side} target "
+                 f"({why}); a grey diffuse is used")
+            out = _default(c.name, f"the {side} target was refused by Mitsuba ({why}): a "
+                           "grey diffuse")
+            out.source, out.unmapped = c.source, c.unmapped
+            return out
+    return c
+
+
+#: plugins that are the same BSDF as another (lambert is k_d / pi, as diffuse is)
+SAME_AS = {"lambert": "diffuse"}
+
+
+def exact(faithful: dict, physical: dict) -> bool:
+    """Whether the two targets are the same BSDF by construction (the same plugin, or
+    lambert and diffuse, with the same parameters): no preview can tell them apart."""
+    def canonical(spec):
+        if isinstance(spec, dict):
+            return {k: (SAME_AS.get(v, v) if k == "type" else canonical(v))
+                    for k, v in spec.items()}
+        return spec
+
+    return canonical(faithful) == canonical(physical)
+
+
+def _error(c: Converted, measured: dict[str, dict]) -> dict:
+    import json
+
     from mi_local.convert import preview
 
-    if c.faithful == c.physical:
-        return {"relmse": 0.0, "noise_relmse": None, "measured_in": "not rendered: the two "
-                "targets are the same plugin with the same parameters"}
-    return preview.measure(c.faithful, c.physical)
+    if c.invisible:
+        return {"relmse": None, "noise_relmse": None, "within_noise": False,
+                "measured_in": "not rendered: the material is invisible (opacity 0)"}
+    if exact(c.faithful, c.physical):
+        return {"relmse": 0.0, "noise_relmse": None, "exact": True, "measured_in":
+                "not rendered: exact by construction (the same BSDF and parameters on both "
+                "sides; lambert is diffuse)"}
+    key = json.dumps([c.faithful, c.physical], sort_keys=True, default=str)
+    if key not in measured:
+        measured[key] = preview.measure(c.faithful, c.physical)
+    return dict(measured[key])
 
 
 def summary_line(name: str, record: dict) -> str:
@@ -124,7 +177,11 @@ def summary_line(name: str, record: dict) -> str:
     how = f" (Ns {m['Ns']:g} -> alpha {m['alpha']:.3g}, {m['rule']})" if "alpha" in m else ""
     err = record.get("error")
     errs = ""
-    if err:
+    if err and err.get("exact"):
+        errs = ": exact"
+    elif err and err.get("relmse") is None:
+        errs = f": {err['measured_in']}"
+    elif err:
         noise = err.get("noise_relmse")
         errs = f": relMSE {err['relmse']:.4g}"
         if noise is not None:

@@ -102,6 +102,7 @@ class Converted:
     unmapped: list[dict] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     mapping: dict = field(default_factory=dict)
+    invisible: bool = False  # opacity 0: nothing of it is seen (no preview measures it)
 
     def faithful_kind(self) -> str:
         spec = self.faithful
@@ -115,17 +116,42 @@ class Converted:
             self.unmapped.append(entry)
 
 
+#: colours that Mitsuba's targets take as reflectances (each component in [0, 1])
+REFLECTANCES = ("Kd", "Ks", "Tf", "Kt")
+
+
 class _Reader:
     """A material's values, each read once, with the warnings and unmapped entries."""
 
     def __init__(self, mat: Material, out: Converted, warn: Warn):
         self.mat, self.out, self.warn = mat, out, warn
+        self.warned: set[str] = set()
+
+    def once(self, stmt: Statement, message: str) -> None:
+        if stmt.at not in self.warned:
+            self.warned.add(stmt.at)
+            self.warn(f"{stmt.at}: {message}")
 
     def rgb(self, key: str, default=None):
         v = self.mat.numbers.get(key)
         if v is None:
             return default
-        return [v[0]] * 3 if len(v) == 1 else list(v)
+        rgb = [v[0]] * 3 if len(v) == 1 else list(v)
+        if key in REFLECTANCES and max(rgb) > 1.0:
+            stmt = self.mat.values[key]
+            rgb = [min(c, 1.0) for c in rgb]
+            self.once(stmt, f"{stmt.text}: above 1, which a reflectance cannot be (Mitsuba "
+                      f"refuses it); clamped to {' '.join(f'{c:g}' for c in rgb)}")
+        return rgb
+
+    def fraction(self, key: str):
+        """A scalar that the target takes in [0, 1] (principled's), clamped with a warning."""
+        value = self.scalar(key, None)
+        if value is not None and value > 1.0:
+            stmt = self.mat.values[key]
+            self.once(stmt, f"{stmt.text}: above 1, the most principled takes; 1 is used")
+            value = 1.0
+        return value
 
     def scalar(self, key: str, default=None, minimum: float = 0.0):
         v = self.mat.numbers.get(key)
@@ -137,6 +163,32 @@ class _Reader:
             self.out.drop(stmt, f"below {minimum:g}; {minimum:g} is used")
             return minimum
         return v[0]
+
+
+def _is_pbr(mat: Material) -> bool:
+    return any(k in mat.values for k in PBR) or any(k in mat.textures for k in PBR_MAPS)
+
+
+def _opacity(r: _Reader) -> float | None:
+    """The constant opacity: d, else 1 - Tr (d wins, as in tinyobjloader); None if neither."""
+    d, tr = r.scalar("d", None), r.scalar("Tr", None)
+    if d is not None:
+        return min(d, 1.0)
+    return None if tr is None else 1.0 - min(tr, 1.0)
+
+
+def _pbr_specular(mat: Material, out: Converted, r: _Reader, spec: dict, ks) -> None:
+    """principled's Fresnel strength: eta from Ni (> 1), else specular from mean(Ks), as
+    Blender's importer reads Ks as the Specular (IOR level) and Ni as the IOR; Mitsuba
+    takes one of the two (they set the same Fresnel reflectance)."""
+    ni = mat.numbers.get("Ni", [0.0])[0]
+    if ni > 1.0:
+        spec["eta"] = ni
+        if "Ks" in mat.values:
+            out.drop(mat.values["Ks"], "principled takes eta or specular, not both (the "
+                     "same Fresnel reflectance): Ni gives eta")
+    elif "Ks" in mat.values:
+        spec["specular"] = float(np.mean(ks))
 
 
 def _nonzero(rgb) -> bool:
@@ -171,6 +223,26 @@ def convert_material(mat: Material, rule: str, bake: textures.Baker, warn: Warn)
         out.drop(v["illum"], "not an illumination model 0..10; read as 2")
         illum = 2
     illum = int(illum) if illum is not None else (2 if _nonzero(ks) or "map_Ks" in tex else 1)
+    opacity = _opacity(r)
+    if illum == 9 and opacity is not None and opacity < 1.0:
+        stmt = v.get("d") or v["Tr"]
+        warn(f"{v['illum'].at}: illum 9 with {stmt.text} ({stmt.at}): read as an alpha-blended "
+             "surface (Blender's exporter writes illum 9 for any non-metal with alpha < 1), "
+             "not as glass: the illum 2 model, masked by the opacity")
+        out.drop(v["illum"], f"illum 9 with {stmt.text}: an alpha-blended surface, read as "
+                 "illum 2 under a mask (Blender's meaning), not glass")
+        illum = 2
+        out.notes.append("illum 9 with d < 1: alpha-blended (as Blender writes it), not glass")
+    highlight = _nonzero(ks) or "map_Ks" in tex
+    if illum == 2 and highlight and ns < 1.0 and "Ns" in v and not _is_pbr(mat):
+        warn(f"{v['Ns'].at}: {v['Ns'].text} with a highlight (Ks): an exponent below 1 "
+             "spreads the classic lobe over the hemisphere (it reflects up to 2 Ks, more "
+             "than it receives); read as no highlight, as 3ds Max exporters mean it "
+             "(their Ks is the specular colour, written even where the highlight is off)")
+        _lost(mat, out, ("Ks", "Ns", "map_Ks", "map_Ns"), f"{v['Ns'].text}: no highlight "
+              "(an exponent below 1 is no Blinn-Phong highlight); diffuse only")
+        ks, illum = [0.0] * 3, 1
+        out.notes.append("Ns below 1 with Ks: read as no highlight (diffuse)")
     for key, why in (("Ka", "Mitsuba has no ambient term: light comes from the emitters "
                       "(mi_local's whitted integrator has one ambient for the whole scene, "
                       "not one per material)"),
@@ -193,7 +265,7 @@ def convert_material(mat: Material, rule: str, bake: textures.Baker, warn: Warn)
     kd_value = kd
     if "map_Kd" in tex:
         kd_value = texture("map_Kd", factor=kd if "Kd" in v else None) or kd
-    is_pbr = any(k in v for k in PBR) or any(k in tex for k in PBR_MAPS)
+    is_pbr = _is_pbr(mat)
     if illum == 0:
         out.drop(v.get("illum"), "illum 0 (colour without lighting) has no Mitsuba "
                  "counterpart; shaded as illum 1")
@@ -203,20 +275,21 @@ def convert_material(mat: Material, rule: str, bake: textures.Baker, warn: Warn)
         for key, name, tkey in (("Pr", "roughness", "map_Pr"), ("Pm", "metallic", "map_Pm"),
                                 ("Ps", "sheen", None), ("Pc", "clearcoat", None),
                                 ("aniso", "anisotropic", None)):
-            value = r.scalar(key, None)
+            value = r.fraction(key)
             if value is not None:
-                spec[name] = min(value, 1.0)
-            t = texture(tkey, scalar=True) if tkey and tkey in tex else None
+                spec[name] = value
+            t = texture(tkey, scalar=True, clip=(0.0, 1.0)) if tkey and tkey in tex else None
             if t is not None:
                 spec[name] = t
-        pcr = r.scalar("Pcr", None)
+        pcr = r.fraction("Pcr")
         if pcr is not None:
-            spec["clearcoat_gloss"] = 1.0 - min(pcr, 1.0)
+            spec["clearcoat_gloss"] = 1.0 - pcr
+        _pbr_specular(mat, out, r, spec, ks)
         for key in ("anisor", "map_Ps", "map_Pc", "map_Pcr", "map_aniso", "map_anisor"):
             if key in v or key in tex:
                 out.drop(v.get(key) or tex[key].stmt, "principled has no such parameter "
                          "(anisotropy rotation, or a texture of a scalar parameter)")
-        _lost(mat, out, ("Ks", "Ns", "map_Ks", "map_Ns"), "a PBR material: the principled "
+        _lost(mat, out, ("Ns", "map_Ks", "map_Ns"), "a PBR material: the principled "
               "parameters replace the Phong highlight")
         out.faithful, out.physical = spec, dict(spec)
         out.notes.append("PBR extension: principled on both sides")
@@ -307,7 +380,11 @@ def _blinn_phong(mat, out, r, rule, bake, kd, kd_value, ks, ns, illum) -> None:
         out.physical = {"type": "roughconductor", "material": "none", "distribution": dist,
                         "alpha": alpha_value, "specular_reflectance": spec_ks}
     else:
-        f0 = float(np.mean(ksp))
+        # the index from the brightest channel and the colour as specular_reflectance
+        # ks' / max(ks') <= 1 (what a reflectance may be): F0 * tint = ks' exactly at
+        # normal incidence; the Fresnel curve's rise and the diffuse's (1 - F) follow
+        # the brightest channel, the approximation the preview measures
+        f0 = float(max(ksp))
         ior = fresnel_ior(f0)
         out.mapping.update({"F0": f0, "int_ior": ior})
         out.physical = {"type": "roughplastic", "distribution": dist, "alpha": float(alpha),
@@ -315,6 +392,11 @@ def _blinn_phong(mat, out, r, rule, bake, kd, kd_value, ks, ns, illum) -> None:
         tint = [c / f0 for c in ksp] if f0 > 0 else [1.0] * 3
         if max(abs(c - 1.0) for c in tint) > 1e-9:  # a coloured highlight
             out.physical["specular_reflectance"] = tint
+            out.mapping["specular_tint"] = tint
+            out.notes.append("coloured Ks: roughplastic's index from the brightest channel "
+                             "of Ks 8 / (Ns + 8), its colour (each channel over the "
+                             "brightest) in specular_reflectance: exact at normal incidence, "
+                             "approximate in the Fresnel curve (measured in error)")
         if not isinstance(alpha_value, float):
             out.drop(tex["map_Ns"].stmt, "roughplastic's alpha is a scalar: the physical "
                      "side uses Ns (the empirical side keeps the texture)")
@@ -326,31 +408,44 @@ def _blinn_phong(mat, out, r, rule, bake, kd, kd_value, ks, ns, illum) -> None:
 def _wrap(mat: Material, out: Converted, r: _Reader, bake) -> None:
     """Opacity (mask), bump and normal maps, and two-sidedness around both targets."""
     v, tex = mat.values, mat.textures
-    d, tr = r.scalar("d", None), r.scalar("Tr", None)
-    opacity = None
-    if d is not None:
-        opacity = min(d, 1.0)
-        if tr is not None:
-            out.drop(v["Tr"], f"d is given too ({v['d'].at}); d is used, as tinyobjloader does")
-    elif tr is not None:
-        opacity = 1.0 - min(tr, 1.0)
+    opacity = _opacity(r)
+    if "d" in v and "Tr" in v:
+        out.drop(v["Tr"], f"d is given too ({v['d'].at}); d is used, as tinyobjloader does")
+    glass = out.faithful["type"] == "dielectric"
+    if opacity == 0.0 and "map_d" not in tex and not glass:
+        stmt = v.get("d") or v["Tr"]
+        r.warn(f"{stmt.at}: {stmt.text}: fully dissolved, the material is invisible (as the "
+               "spec reads it); if the exporter meant opaque, write d 1")
+        out.notes.append(f"invisible: {stmt.text} ({stmt.at}) makes the material fully "
+                         "transparent")
+        out.invisible = True
     if "map_d" in tex:
         opacity = bake.spec(tex["map_d"], out, scalar=True,
                             factor=[opacity] * 3 if opacity not in (None, 1.0) else None) or opacity
     if "map_Tr" in tex:
         out.drop(tex["map_Tr"].stmt, "use map_d for opacity textures")
-    glass = out.faithful["type"] == "dielectric"
+    bump = tex.get("map_bump") or tex.get("bump")
+    # Blender writes (and its importer reads) map_Bump as a tangent-space normal map; the
+    # spec, assimp and older exporters mean a height map: the image decides
+    normal_bump = bump is not None and "norm" not in tex and bake.readable(bump, out) and \
+        bake.image(bump.path).looks_like_normal_map()
+    if normal_bump:
+        out.notes.append(f"{bump.stmt.keyword} {bump.name} ({bump.stmt.at}): its image is a "
+                         "tangent-space normal map (mean RGB near 0.5 0.5 1), as Blender "
+                         "writes map_Bump: a normalmap, not a bumpmap")
+        if bump.options.get("-bm", ("1",))[0] not in ("1", "1.0", "1.000000"):
+            out.drop(bump.stmt, "-bm: Mitsuba's normalmap has no strength; ignored")
     for side in ("faithful", "physical"):
         spec = getattr(out, side)
-        if "bump" in tex or "map_bump" in tex:
-            ref = tex.get("map_bump") or tex["bump"]
-            t = bake.spec(ref, out, scalar=True, quiet=side == "physical")
+        if bump is not None and not normal_bump:
+            t = bake.spec(bump, out, scalar=True, quiet=side == "physical")
             if t is not None:
-                bm = ref.options.get("-bm")
+                bm = bump.options.get("-bm")
                 spec = {"type": "bumpmap", "texture": t, "bsdf": spec,
                         **({"scale": float(bm[0])} if bm else {})}
-        if "norm" in tex:
-            t = bake.spec(tex["norm"], out, normal=True, quiet=side == "physical")
+        normal_ref = bump if normal_bump else tex.get("norm")
+        if normal_ref is not None:
+            t = bake.spec(normal_ref, out, normal=True, quiet=side == "physical")
             if t is not None:
                 spec = {"type": "normalmap", "normalmap": t, "bsdf": spec}
         if not glass:  # OBJ faces seldom agree on a side: shade both, as viewers do

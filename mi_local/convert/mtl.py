@@ -117,7 +117,7 @@ def read_mtl(path: Path, warn: Warn, materials: dict[str, Material] | None = Non
     current: Material | None = None
     for stmt in statements(path, warn):
         keyword = stmt.keyword
-        if keyword == "newmtl":
+        if keyword.lower() == "newmtl":  # keywords in any case, as the others (KD, ILLUM)
             name = " ".join(stmt.args)
             if not name:
                 warn(f"{stmt.at}: newmtl without a name; its statements go to 'unnamed'")
@@ -135,6 +135,11 @@ def read_mtl(path: Path, warn: Warn, materials: dict[str, Material] | None = Non
             current.unknown.append(stmt)
             warn(f"{stmt.at}: unknown statement {keyword!r}; listed as unmapped")
             continue
+        if canonical == "refl" and stmt.args and all(_is_number(a) for a in stmt.args):
+            # "Refl 0.4 0.4 0.4" (some exporters): a reflection colour, not a file name
+            current.ignored.append((stmt, "a reflection colour (not the spec's refl map): "
+                                    "Mitsuba traces reflections, illum decides them"))
+            continue
         if canonical in TEXTURES:
             ref = parse_texture(stmt, path.parent, warn)
             if ref is not None:
@@ -146,6 +151,9 @@ def read_mtl(path: Path, warn: Warn, materials: dict[str, Material] | None = Non
         if values is None:
             current.ignored.append((stmt, "malformed or not finite; ignored"))
             continue
+        if len(values) == 2:  # r g without b: completed as tinyobjloader's parseReal3 does
+            warn(f"{stmt.at}: {stmt.text}: two components; the third is taken as 0")
+            values = [*values, 0.0]
         previous = current.values.get(canonical)
         if previous is not None:
             warn(f"{stmt.at}: {keyword} repeats {previous.at}; the later one is used")

@@ -9,18 +9,25 @@
   ``-cc``, ``-texres``, ``-type``, a 3rd component of ``-s``/``-o``) is listed in
   ``unmapped``.
 
+Every texture file is opened once (:func:`open_image`): one that Mitsuba cannot
+read (a Git LFS pointer saved as ``.png``, a ``.dds``) is a ``FILE:LINE``
+warning and the constant is used, whether or not it would be baked.
+
 A texture that the material multiplies by a constant (``Kd 0.5`` with
 ``map_Kd``), a scalar texture (``map_Ns``, ``map_d``, ``map_Pr``, bump: one
-channel, ``-imfchan`` r, g or b, else the luminance), or one turned into
-another quantity (``map_Ns`` into a roughness) is *baked*: read with
-``mi.Bitmap`` (colour maps decoded from sRGB, scalar maps raw), computed and
-written as a float EXR into the output's ``textures/``. Other textures are
-referenced as they are and copied by the writer.
+channel, ``-imfchan`` r, g or b, m the alpha (matte), else the luminance;
+``map_d`` reads the alpha channel where the image has one, as Blender's
+importer does, and warns where it falls back to the luminance), or one turned
+into another quantity (``map_Ns`` into a roughness) is *baked*: computed from
+the raw values (colour maps decoded from sRGB) and written as a float EXR into
+the output's ``textures/``. Other textures are referenced as they are and
+copied by the writer.
 """
 
 from __future__ import annotations
 
 import hashlib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -44,25 +51,90 @@ def to_uv(options: dict) -> Transform | None:
     return Transform([("scale", (su, sv, 1.0)), ("translate", (ou, 1.0 - sv - ov, 0.0))])
 
 
-class Baker:
-    """Makes texture specs; bakes into ``folder`` (the output's ``textures/``)."""
+#: -imfchan's channels (the spec's r, g, b, m: matte, l: luminance, z: depth)
+CHANNELS = ("r", "g", "b", "m", "l", "z")
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
-    def __init__(self, folder: Path):
-        self.folder = folder
 
-    def _read(self, path: Path, scalar: bool, channel: str | None) -> np.ndarray:
-        import mitsuba as mi
+@dataclass(frozen=True)
+class Image:
+    """A texture file opened once: its raw (not sRGB-decoded) RGB and alpha, or why it
+    cannot be read."""
 
+    rgb: np.ndarray | None = None
+    alpha: np.ndarray | None = None
+    error: str | None = None
+    srgb: bool = False  # the file's colours are sRGB-encoded (8-bit images)
+
+    def looks_like_normal_map(self) -> bool:
+        """A tangent-space normal map: mean RGB near (0.5, 0.5, 1) and blue (z >= 0)
+        nowhere much below 0.5; a grey height map fails (its r = g = b)."""
+        if self.rgb is None:
+            return False
+        mean = self.rgb.reshape(-1, 3).mean(axis=0)
+        return bool(abs(mean[0] - 0.5) < 0.15 and abs(mean[1] - 0.5) < 0.15 and mean[2] > 0.7
+                    and np.percentile(self.rgb[..., 2], 1) >= 0.4)
+
+
+def open_image(path: Path) -> Image:
+    """``path`` through ``mi.Bitmap``, its message (one line) when it cannot be read."""
+    import mitsuba as mi
+
+    if path.suffix.lower() not in READABLE:
+        return Image(error=f"Mitsuba's bitmap cannot read {path.suffix!r} files")
+    try:
         bmp = mi.Bitmap(str(path))
-        if scalar:
-            bmp.set_srgb_gamma(False)  # scalar maps hold values, not colours
-        fmt = mi.Bitmap.PixelFormat.RGB
+        srgb = bool(bmp.srgb_gamma())
+        bmp.set_srgb_gamma(False)  # raw values: scalar maps hold values, not colours
+        has_alpha = bmp.has_alpha()
+        fmt = mi.Bitmap.PixelFormat.RGBA if has_alpha else mi.Bitmap.PixelFormat.RGB
         img = np.array(bmp.convert(fmt, mi.Struct.Type.Float32, False), dtype=np.float64)
-        if scalar:
-            if channel in ("r", "g", "b"):
-                return img[..., "rgb".index(channel)][..., None]
-            return (img @ np.array([0.2126, 0.7152, 0.0722]))[..., None]
-        return img
+    except Exception as exc:  # noqa: BLE001 - any unreadable file (a Git LFS pointer, ...)
+        lines = str(exc).strip().splitlines() or [type(exc).__name__]
+        return Image(error=lines[-1][:160])
+    if img.ndim == 2:
+        img = img[..., None]
+    if img.shape[-1] == 1:
+        img = np.repeat(img, 3, axis=-1)
+    return Image(img[..., :3], img[..., 3] if has_alpha else None, srgb=srgb)
+
+
+class Baker:
+    """Makes texture specs; bakes into ``folder`` (the output's ``textures/``). Every
+    texture is opened once (``images``); a problem is warned once per statement."""
+
+    def __init__(self, folder: Path, warn=None):
+        self.folder = folder
+        self.images: dict[Path, Image] = {}
+        self._warn = warn or (lambda message: None)
+        self._warned: set[str] = set()
+
+    def warn(self, message: str) -> None:
+        if message not in self._warned:
+            self._warned.add(message)
+            self._warn(message)
+
+    def image(self, path: Path) -> Image:
+        if path not in self.images:
+            self.images[path] = open_image(path)
+        return self.images[path]
+
+    def _read(self, ref: TextureRef, scalar: bool, channel: str | None,
+              srgb: bool) -> np.ndarray:
+        image = self.image(ref.path)
+        rgb = image.rgb
+        if not scalar:
+            return _srgb_to_linear(rgb) if srgb and image.srgb else rgb
+        if channel in ("r", "g", "b"):
+            return rgb[..., "rgb".index(channel)][..., None]
+        wants_alpha = channel == "m" or (channel is None and ref.stmt.keyword.lower() == "map_d")
+        if wants_alpha and image.alpha is not None:
+            return image.alpha[..., None]
+        if wants_alpha or channel == "z":
+            self.warn(f"{ref.stmt.at}: {ref.name!r} has no alpha channel"
+                      f"{'' if channel != 'z' else ' (-imfchan z: depth)'}; its luminance "
+                      "is read as the value")
+        return (rgb @ LUMINANCE)[..., None]
 
     def _write(self, img: np.ndarray, ref: TextureRef, tag: str) -> Path:
         import mitsuba as mi
@@ -74,18 +146,29 @@ class Baker:
                 mi.Bitmap(np.ascontiguousarray(img, dtype=np.float32)).write(str(tmp))
         return path
 
-    def spec(self, ref: TextureRef, out, *, factor=None, scalar: bool = False,
-             normal: bool = False, apply=None, quiet: bool = False) -> dict | None:
-        """A ``bitmap`` spec for ``ref`` (None, recorded in ``out.unmapped``, when its file
-        is missing or unreadable). ``factor``: an RGB multiplier; ``apply``: a function of
-        the (scaled) values, e.g. exponent -> alpha."""
+    def readable(self, ref: TextureRef, out, quiet: bool = False) -> bool:
+        """Whether ``ref``'s file exists and opens; if not, recorded (and warned) once."""
         drop = (lambda stmt, why: None) if quiet else out.drop
         if ref.path is None:
             drop(ref.stmt, f"texture file {ref.name!r} not found; the constant is used")
-            return None
-        if ref.path.suffix.lower() not in READABLE:
-            drop(ref.stmt, f"Mitsuba's bitmap cannot read {ref.path.suffix!r} files; "
-                 "the constant is used")
+            return False
+        error = self.image(ref.path).error
+        if error is not None:
+            why = f"texture {ref.name!r} cannot be read ({error}); the constant is used"
+            self.warn(f"{ref.stmt.at}: {why}")
+            drop(ref.stmt, why)
+            return False
+        return True
+
+    def spec(self, ref: TextureRef, out, *, factor=None, scalar: bool = False,
+             normal: bool = False, apply=None, quiet: bool = False,
+             clip: tuple[float, float] | None = None) -> dict | None:
+        """A ``bitmap`` spec for ``ref`` (None, recorded in ``out.unmapped``, when its file
+        is missing or unreadable). ``factor``: an RGB multiplier; ``apply``: a function of
+        the (scaled) values, e.g. exponent -> alpha; ``clip``: the range the target
+        accepts (a baked texture is clipped to it)."""
+        drop = (lambda stmt, why: None) if quiet else out.drop
+        if not self.readable(ref, out, quiet):
             return None
         for option, values in ref.options.items():
             if option not in SUPPORTED_OPTIONS:
@@ -93,25 +176,28 @@ class Baker:
                      "counterpart; ignored")
             elif option in ("-s", "-o") and len(values) > 2:
                 drop(ref.stmt, f"{option}: the w component is ignored (2D textures)")
-            elif option == "-bm" and ref.stmt.keyword not in ("bump", "map_bump"):
+            elif option == "-bm" and ref.stmt.keyword.lower() not in ("bump", "map_bump"):
                 drop(ref.stmt, "-bm applies to bump maps only; ignored")
         channel = ref.options.get("-imfchan", (None,))[0]
-        if channel is not None and not scalar:
-            drop(ref.stmt, "-imfchan applies to scalar textures; ignored")
+        if channel is not None:
+            channel = channel.lower()
+            if channel not in CHANNELS:
+                drop(ref.stmt, f"-imfchan {channel}: not a channel (r, g, b, m, l, z); "
+                     "the luminance is used")
+                channel = None
+            elif not scalar:
+                drop(ref.stmt, "-imfchan applies to scalar textures; ignored")
         factor = None if factor is None or list(factor) == [1.0, 1.0, 1.0] else factor
         spec: dict = {"_tag": "texture", "type": "bitmap"}
         if scalar or factor is not None or apply is not None:
-            try:
-                img = self._read(ref.path, scalar, channel)
-            except Exception as exc:  # an unreadable image: Mitsuba's error, in one line
-                drop(ref.stmt, f"texture {ref.name!r} could not be read "
-                     f"({str(exc).splitlines()[0][:120]}); the constant is used")
-                return None
+            img = self._read(ref, scalar, channel, srgb=not scalar and not normal)
             if factor is not None:
                 img = img * (np.asarray(factor)[:1] if scalar else np.asarray(factor))
             tag = ref.stmt.keyword
             if apply is not None:
                 img, tag = apply(img), f"{tag}_alpha"
+            if clip is not None:
+                img = np.clip(img, *clip)
             spec.update(filename=str(self._write(img, ref, tag)), raw=True)
         else:
             spec["filename"] = str(ref.path)
@@ -123,3 +209,8 @@ class Baker:
         if transform is not None:
             spec["to_uv"] = transform
         return spec
+
+
+def _srgb_to_linear(v: np.ndarray) -> np.ndarray:
+    """An 8-bit colour map's values as Mitsuba's bitmap decodes them (sRGB -> linear)."""
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
