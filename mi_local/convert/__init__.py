@@ -69,14 +69,15 @@ def convert(obj_path: str | Path, out_dir: str | Path, to: str = "physical", rul
         (warn or (lambda m: print(f"warning: {m}", file=sys.stderr)))(message)
 
     obj_path, out_dir = Path(obj_path), Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UsageError(f"{out_dir}: the output folder is a file")
     scene, materials = read_scene(obj_path, note)
     mi_local.register(variant)  # the faithful side's plugins, for the previews
     baker = Baker(out_dir / "textures", note)
     converted: dict[str, Converted] = {}
     for name, group in scene.groups.items():
         if name in materials:
-            converted[name] = _checked(mapping.convert_material(materials[name], rule, baker,
-                                                                note), materials[name], note)
+            converted[name] = mapping.convert_material(materials[name], rule, baker, note)
         elif name == obj.DEFAULT_MATERIAL:
             converted[name] = _default(name, "faces before any usemtl: a grey diffuse")
         else:
@@ -87,23 +88,46 @@ def convert(obj_path: str | Path, out_dir: str | Path, to: str = "physical", rul
     records = {}
     measured: dict[str, dict] = {}  # one preview per distinct pair of targets
     for name, c in converted.items():
+        error = None
+        if name in materials:  # a rendered preview loads both targets: that is the check
+            rendered = measure and not (c.invisible or exact(c.faithful, c.physical))
+            if rendered:
+                c, error = _measured(c, materials[name], note, measured)
+            else:
+                c = converted[name] = _checked(c, materials[name], note)
+        if measure and error is None:
+            error = _error(c)
         record = {"source": c.source, "target": c.physical if to == "physical" else c.faithful,
                   "faithful": c.faithful, "physical": c.physical, "emitter": c.emitter,
                   "mapping": c.mapping, "unmapped": c.unmapped, "notes": c.notes}
+        converted[name] = c
         if measure:
-            record["error"] = _error(c, measured)
+            record["error"] = error
         records[name] = record
     taken: set[str] = set()
     names = {name: writer.safe_name(name, taken) for name in converted}
     targets = {name: (records[name]["target"], c.emitter) for name, c in converted.items()}
-    scene_path, added, written = writer.write_scene(out_dir, scene, targets, names, spp=spp,
-                                                    res=res)
-    result = {"obj": str(obj_path), "scene": str(scene_path), "to": to, "mapping": rule,
-              "light_added": added, "materials": records, "warnings": warnings}
-    for name, record in records.items():  # the written scene's (relative) texture paths
-        record["target"], record["emitter"] = written[name]
-    write_json(out_dir / "materials.json", result)
+    try:
+        scene_path, added, written = writer.write_scene(out_dir, scene, targets, names,
+                                                        spp=spp, res=res)
+        result = {"obj": str(obj_path), "scene": str(scene_path), "to": to, "mapping": rule,
+                  "light_added": added, "materials": records, "warnings": warnings}
+        for name, record in records.items():  # the written scene's (relative) texture paths
+            record["target"], record["emitter"] = written[name]
+        write_json(out_dir / "materials.json", result)
+    except OSError as exc:  # the output folder, not the input: still the user's to fix
+        raise UsageError(f"{exc.filename or out_dir}: cannot write the output "
+                         f"({exc.strerror or exc})") from exc
     return result
+
+
+def _refused(c: Converted, mat: mtl.Material, warn, side: str, exc: Exception) -> Converted:
+    why = (str(exc).strip().splitlines() or [type(exc).__name__])[-1][:200]
+    warn(f"{mat.stmt.at}: material {mat.name!r}: Mitsuba refuses its {side} target ({why}); "
+         "a grey diffuse is used")
+    out = _default(c.name, f"the {side} target was refused by Mitsuba ({why}): a grey diffuse")
+    out.source, out.unmapped = c.source, c.unmapped
+    return out
 
 
 def _checked(c: Converted, mat: mtl.Material, warn) -> Converted:
@@ -122,14 +146,33 @@ def _checked(c: Converted, mat: mtl.Material, warn) -> Converted:
         try:
             mi.load_dict(plugin_dict(bare(getattr(c, side))))
         except Exception as exc:  # noqa: BLE001 - Mitsuba's refusal, whatever its type
-            why = (str(exc).strip().splitlines() or [type(exc).__name__])[-1][:200]
-            warn(f"{mat.stmt.at}: material {mat.name!r}: Mitsuba refuses its {side} target "
-                 f"({why}); a grey diffuse is used")
-            out = _default(c.name, f"the {side} target was refused by Mitsuba ({why}): a "
-                           "grey diffuse")
-            out.source, out.unmapped = c.source, c.unmapped
-            return out
+            return _refused(c, mat, warn, side, exc)
     return c
+
+
+def _measured(c: Converted, mat: mtl.Material, warn, measured: dict[str, dict]
+              ) -> tuple[Converted, dict]:
+    """(``c``, its preview error), one preview per distinct pair; the preview loads both
+    targets, so a refused one falls back as in :func:`_checked` (without loading twice:
+    roughplastic's load alone is about as long as its preview render)."""
+    import json
+
+    from mi_local.convert import preview
+
+    key = json.dumps([c.faithful, c.physical], sort_keys=True, default=str)
+    if key not in measured:
+        try:
+            measured[key] = preview.measure(c.faithful, c.physical)
+        except Exception as exc:  # noqa: BLE001 - Mitsuba's refusal, whatever its type
+            checked = _checked(c, mat, warn)  # which side, and the fallback
+            if checked is not c:
+                return checked, _error(checked)
+            why = (str(exc).strip().splitlines() or [type(exc).__name__])[-1][:200]
+            warn(f"{mat.stmt.at}: material {mat.name!r}: its preview failed ({why}); its "
+                 "error is not measured")
+            return c, {"relmse": None, "noise_relmse": None, "within_noise": False,
+                       "measured_in": f"not measured: the preview failed ({why})"}
+    return c, dict(measured[key])
 
 
 #: plugins that are the same BSDF as another (lambert is k_d / pi, as diffuse is)
@@ -148,22 +191,14 @@ def exact(faithful: dict, physical: dict) -> bool:
     return canonical(faithful) == canonical(physical)
 
 
-def _error(c: Converted, measured: dict[str, dict]) -> dict:
-    import json
-
-    from mi_local.convert import preview
-
+def _error(c: Converted) -> dict:
+    """The error of a pair that is not rendered: invisible or exact by construction."""
     if c.invisible:
         return {"relmse": None, "noise_relmse": None, "within_noise": False,
                 "measured_in": "not rendered: the material is invisible (opacity 0)"}
-    if exact(c.faithful, c.physical):
-        return {"relmse": 0.0, "noise_relmse": None, "exact": True, "measured_in":
-                "not rendered: exact by construction (the same BSDF and parameters on both "
-                "sides; lambert is diffuse)"}
-    key = json.dumps([c.faithful, c.physical], sort_keys=True, default=str)
-    if key not in measured:
-        measured[key] = preview.measure(c.faithful, c.physical)
-    return dict(measured[key])
+    return {"relmse": 0.0, "noise_relmse": None, "exact": True, "measured_in":
+            "not rendered: exact by construction (the same BSDF and parameters on both "
+            "sides; lambert is diffuse)"}
 
 
 def summary_line(name: str, record: dict) -> str:
