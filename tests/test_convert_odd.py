@@ -315,8 +315,7 @@ def _hundred(tmp_path: Path, glossy: int) -> Path:
 @pytest.mark.slow
 def test_a_hundred_materials_convert_with_previews_in_under_30_s(tmp_path):
     path = _hundred(tmp_path, glossy=10)
-    convert(path, tmp_path / "warm", measure=True, warn=lambda w: None)  # kernels cached
-    start = time.perf_counter()
+    start = time.perf_counter()  # the process's first conversion (drjit's disk cache aside)
     out = convert(path, tmp_path / "o", measure=True, warn=lambda w: None)
     seconds = time.perf_counter() - start
     errors = [m["error"] for m in out["materials"].values()]
@@ -347,3 +346,12 @@ def test_corpus_sources_name_every_file():
     text = (CORPUS / "SOURCE.md").read_text()
     for path in CORPUS.glob("*.mtl"):
         assert f"| {path.name} |" in text
+
+
+@pytest.mark.parametrize("snippet, line, words", [
+    ("Kd 0.5 0.5 0.5\nTr 1\n", 3, "invisible"),
+    ("Ni 1.5\nd 0\nillum 4\n", 3, "on glass: ignored"),
+])
+def test_opacity_0_in_every_spelling_is_warned(tmp_path, capsys, snippet, line, words):
+    result = both_ways(tmp_path, f"newmtl m\n{snippet}", capsys)
+    assert f"warning: s.mtl:{line}:" in result["physical"][1] and words in result["physical"][1]

@@ -24,11 +24,24 @@ The physical targets are Mitsuba built-ins only:
   grazing view) is part of the measured error. So Kd = 0 gives ``roughconductor``
   (``material="none"``, specular_reflectance k_s'); Kd > 0 gives
   ``roughplastic`` with Kd and an index whose normal-incidence Fresnel
-  reflectance is mean(k_s') (F0 = ((n - 1) / (n + 1))^2), its colour in
-  specular_reflectance;
-* the PBR extension (Pr, Pm, ...): ``principled`` on both sides;
+  reflectance is max(k_s') (F0 = ((n - 1) / (n + 1))^2), its colour
+  k_s' / max(k_s') (at most 1, as a reflectance must be) in
+  specular_reflectance: a coloured Ks is exact at normal incidence, and its
+  Fresnel curve follows the brightest channel (the preview measures it);
+* the PBR extension (Pr, Pm, ...): ``principled`` on both sides (Ni > 1 as
+  ``eta``, else mean(Ks) as ``specular``, as Blender's importer reads them);
 * glass: ``dielectric`` (int_ior Ni, specular_transmittance Tf) on both sides;
 * mirrors: ``conductor`` (``material="none"``, specular_reflectance Ks).
+
+Every value is checked against what the target takes before it is written: a
+reflectance colour above 1 is clamped, a principled fraction above 1 is 1, each
+with a ``FILE:LINE`` warning. Odd input that exporters write, each warned:
+``Ns`` below 1 with a highlight is no highlight (3ds Max writes its specular
+colour in Ks with the highlight off; Blender's importer reads Ns 0 as roughness
+1, a highlight that the classic lobe at Ns 0, reflecting up to 2 Ks, cannot
+match); ``illum 9`` with d < 1 is an alpha-blended surface (Blender's exporter
+writes it so), not glass; d 0 (or Tr 1) makes the material invisible, as the
+spec says.
 
 The exponent-to-alpha rules (``--mapping``), where Ns is a half-vector exponent:
 
@@ -412,13 +425,18 @@ def _wrap(mat: Material, out: Converted, r: _Reader, bake) -> None:
     if "d" in v and "Tr" in v:
         out.drop(v["Tr"], f"d is given too ({v['d'].at}); d is used, as tinyobjloader does")
     glass = out.faithful["type"] == "dielectric"
-    if opacity == 0.0 and "map_d" not in tex and not glass:
+    if opacity == 0.0:  # the spec's reading: fully dissolved
         stmt = v.get("d") or v["Tr"]
-        r.warn(f"{stmt.at}: {stmt.text}: fully dissolved, the material is invisible (as the "
-               "spec reads it); if the exporter meant opaque, write d 1")
-        out.notes.append(f"invisible: {stmt.text} ({stmt.at}) makes the material fully "
-                         "transparent")
-        out.invisible = True
+        if glass:
+            r.warn(f"{stmt.at}: {stmt.text} on glass: ignored (glass is not masked; it is "
+                   "transparent by its illum)")
+        else:
+            r.warn(f"{stmt.at}: {stmt.text}: fully dissolved, the material is invisible"
+                   f"{' (map_d is multiplied by 0)' if 'map_d' in tex else ''}; if the "
+                   "exporter meant opaque, write d 1")
+            out.notes.append(f"invisible: {stmt.text} ({stmt.at}) makes the material fully "
+                             "transparent")
+            out.invisible = True
     if "map_d" in tex:
         opacity = bake.spec(tex["map_d"], out, scalar=True,
                             factor=[opacity] * 3 if opacity not in (None, 1.0) else None) or opacity
