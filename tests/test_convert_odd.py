@@ -223,9 +223,9 @@ def test_map_bump_of_a_normal_map_image_is_a_normalmap(tmp_path, capsys):
     m = result["empirical"][0]["materials"]["m"]
     assert m["target"]["bsdf"]["type"] == "normalmap"
     assert any("tangent-space normal map" in n for n in m["notes"])
-    assert textures.open_image(tmp_path / "normal.png").looks_like_normal_map()
+    assert textures.open_image(tmp_path / "normal.png").normal_map
     assert not textures.open_image(
-        _png(tmp_path / "grey.png", (0.8, 0.8, 0.8))).looks_like_normal_map()
+        _png(tmp_path / "grey.png", (0.8, 0.8, 0.8))).normal_map
 
 
 def test_keywords_in_upper_case_keep_the_material(tmp_path, capsys):
@@ -355,3 +355,15 @@ def test_corpus_sources_name_every_file():
 def test_opacity_0_in_every_spelling_is_warned(tmp_path, capsys, snippet, line, words):
     result = both_ways(tmp_path, f"newmtl m\n{snippet}", capsys)
     assert f"warning: s.mtl:{line}:" in result["physical"][1] and words in result["physical"][1]
+
+
+def test_texture_options_that_are_not_numbers(tmp_path, capsys):
+    _png(tmp_path / "height.png", (0.3, 0.3, 0.3))
+    result = both_ways(tmp_path, "newmtl m\nKd 0.5 0.5 0.5\nmap_Kd -s nan 1 height.png\n"
+                       "bump -bm x height.png\n", capsys)
+    record, err = result["physical"]
+    assert "warning: s.mtl:4:" in err and "-bm x" in err
+    assert "warning: s.mtl:3:" in err and "-s nan 1: not finite" in err
+    target = record["materials"]["m"]["target"]["bsdf"]
+    assert target["type"] == "bumpmap" and "scale" not in target
+    assert "to_uv" not in inner(target)["reflectance"]

@@ -255,7 +255,9 @@ def convert_material(mat: Material, rule: str, bake: textures.Baker, warn: Warn)
         _lost(mat, out, ("Ks", "Ns", "map_Ks", "map_Ns"), f"{v['Ns'].text}: no highlight "
               "(an exponent below 1 is no Blinn-Phong highlight); diffuse only")
         ks, illum = [0.0] * 3, 1
-        out.notes.append("Ns below 1 with Ks: read as no highlight (diffuse)")
+        out.notes.append("Ns below 1 with Ks: read as no highlight (diffuse); Blender's "
+                         "importer reads it as roughness 1, which the classic lobe at Ns 0 "
+                         "(reflecting up to 2 Ks) is not")
     for key, why in (("Ka", "Mitsuba has no ambient term: light comes from the emitters "
                       "(mi_local's whitted integrator has one ambient for the whole scene, "
                       "not one per material)"),
@@ -418,6 +420,21 @@ def _blinn_phong(mat, out, r, rule, bake, kd, kd_value, ks, ns, illum) -> None:
                      "the physical side uses Ks (the empirical side keeps the texture)")
 
 
+def _bump_scale(ref, r: _Reader) -> float | None:
+    """``-bm``'s value; None (warned once) when it is absent or not a finite number."""
+    value = ref.options.get("-bm", (None,))[0]
+    if value is None:
+        return None
+    try:
+        scale = float(value)
+    except ValueError:
+        scale = math.nan
+    if not math.isfinite(scale):
+        r.once(ref.stmt, f"-bm {value}: not a finite number; the bump scale 1 is used")
+        return None
+    return scale
+
+
 def _wrap(mat: Material, out: Converted, r: _Reader, bake) -> None:
     """Opacity (mask), bump and normal maps, and two-sidedness around both targets."""
     v, tex = mat.values, mat.textures
@@ -446,21 +463,25 @@ def _wrap(mat: Material, out: Converted, r: _Reader, bake) -> None:
     # Blender writes (and its importer reads) map_Bump as a tangent-space normal map; the
     # spec, assimp and older exporters mean a height map: the image decides
     normal_bump = bump is not None and "norm" not in tex and bake.readable(bump, out) and \
-        bake.image(bump.path).looks_like_normal_map()
+        bake.image(bump.path).normal_map
     if normal_bump:
         out.notes.append(f"{bump.stmt.keyword} {bump.name} ({bump.stmt.at}): its image is a "
                          "tangent-space normal map (mean RGB near 0.5 0.5 1), as Blender "
                          "writes map_Bump: a normalmap, not a bumpmap")
-        if bump.options.get("-bm", ("1",))[0] not in ("1", "1.0", "1.000000"):
+        if _bump_scale(bump, r) not in (None, 1.0):
             out.drop(bump.stmt, "-bm: Mitsuba's normalmap has no strength; ignored")
+    elif bump is not None and bump.stmt.keyword == "map_Bump" and bump.path is not None:
+        out.notes.append(f"map_Bump {bump.name} ({bump.stmt.at}): a height map (bumpmap), as "
+                         "the spec and assimp read it; Blender's importer would read "
+                         "map_Bump as a normal map, but this image is not one")
     for side in ("faithful", "physical"):
         spec = getattr(out, side)
         if bump is not None and not normal_bump:
             t = bake.spec(bump, out, scalar=True, quiet=side == "physical")
             if t is not None:
-                bm = bump.options.get("-bm")
+                bm = _bump_scale(bump, r)
                 spec = {"type": "bumpmap", "texture": t, "bsdf": spec,
-                        **({"scale": float(bm[0])} if bm else {})}
+                        **({"scale": bm} if bm is not None else {})}
         normal_ref = bump if normal_bump else tex.get("norm")
         if normal_ref is not None:
             t = bake.spec(normal_ref, out, normal=True, quiet=side == "physical")

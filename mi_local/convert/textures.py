@@ -46,8 +46,8 @@ def to_uv(options: dict) -> Transform | None:
     o = [float(x) for x in options.get("-o", ())]
     su, sv = (s + [1.0, 1.0])[0], (s[1:] + [1.0])[0]
     ou, ov = (o + [0.0, 0.0])[0], (o[1:] + [0.0])[0]
-    if (su, sv, ou, ov) == (1.0, 1.0, 0.0, 0.0):
-        return None
+    if (su, sv, ou, ov) == (1.0, 1.0, 0.0, 0.0) or not np.isfinite([su, sv, ou, ov]).all():
+        return None  # the identity (a NaN or inf scale or offset too: nothing to place)
     return Transform([("scale", (su, sv, 1.0)), ("translate", (ou, 1.0 - sv - ov, 0.0))])
 
 
@@ -58,45 +58,50 @@ LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 @dataclass(frozen=True)
 class Image:
-    """A texture file opened once: its raw (not sRGB-decoded) RGB and alpha, or why it
-    cannot be read."""
+    """What opening a texture file once tells (its pixels are not kept: a scene's
+    textures would not fit in memory as floats), or why it cannot be read."""
 
-    rgb: np.ndarray | None = None
-    alpha: np.ndarray | None = None
     error: str | None = None
-    srgb: bool = False  # the file's colours are sRGB-encoded (8-bit images)
-
-    def looks_like_normal_map(self) -> bool:
-        """A tangent-space normal map: mean RGB near (0.5, 0.5, 1) and blue (z >= 0)
-        nowhere much below 0.5; a grey height map fails (its r = g = b)."""
-        if self.rgb is None:
-            return False
-        mean = self.rgb.reshape(-1, 3).mean(axis=0)
-        return bool(abs(mean[0] - 0.5) < 0.15 and abs(mean[1] - 0.5) < 0.15 and mean[2] > 0.7
-                    and np.percentile(self.rgb[..., 2], 1) >= 0.4)
+    srgb: bool = False  # its colours are sRGB-encoded (8-bit images)
+    normal_map: bool = False  # it looks like a tangent-space normal map
 
 
-def open_image(path: Path) -> Image:
-    """``path`` through ``mi.Bitmap``, its message (one line) when it cannot be read."""
+def looks_like_normal_map(rgb: np.ndarray) -> bool:
+    """A tangent-space normal map (raw values): mean RGB near (0.5, 0.5, 1) and blue
+    (z >= 0) nowhere much below 0.5; a grey height map fails (its r = g = b)."""
+    mean = rgb.reshape(-1, 3).mean(axis=0)
+    return bool(abs(mean[0] - 0.5) < 0.15 and abs(mean[1] - 0.5) < 0.15 and mean[2] > 0.7
+                and np.percentile(rgb[..., 2], 1) >= 0.4)
+
+
+def pixels(path: Path) -> tuple[np.ndarray, np.ndarray | None, bool]:
+    """(raw RGB, alpha or None, whether the colours are sRGB-encoded) of an image that
+    ``mi.Bitmap`` reads; raises what it raises."""
     import mitsuba as mi
 
-    if path.suffix.lower() not in READABLE:
-        return Image(error=f"Mitsuba's bitmap cannot read {path.suffix!r} files")
-    try:
-        bmp = mi.Bitmap(str(path))
-        srgb = bool(bmp.srgb_gamma())
-        bmp.set_srgb_gamma(False)  # raw values: scalar maps hold values, not colours
-        has_alpha = bmp.has_alpha()
-        fmt = mi.Bitmap.PixelFormat.RGBA if has_alpha else mi.Bitmap.PixelFormat.RGB
-        img = np.array(bmp.convert(fmt, mi.Struct.Type.Float32, False), dtype=np.float64)
-    except Exception as exc:  # noqa: BLE001 - any unreadable file (a Git LFS pointer, ...)
-        lines = str(exc).strip().splitlines() or [type(exc).__name__]
-        return Image(error=lines[-1][:160])
+    bmp = mi.Bitmap(str(path))
+    srgb = bool(bmp.srgb_gamma())
+    bmp.set_srgb_gamma(False)  # raw values: scalar maps hold values, not colours
+    has_alpha = bmp.has_alpha()
+    fmt = mi.Bitmap.PixelFormat.RGBA if has_alpha else mi.Bitmap.PixelFormat.RGB
+    img = np.array(bmp.convert(fmt, mi.Struct.Type.Float32, False), dtype=np.float32)
     if img.ndim == 2:
         img = img[..., None]
     if img.shape[-1] == 1:
         img = np.repeat(img, 3, axis=-1)
-    return Image(img[..., :3], img[..., 3] if has_alpha else None, srgb=srgb)
+    return img[..., :3], (img[..., 3] if has_alpha else None), srgb
+
+
+def open_image(path: Path) -> Image:
+    """``path`` through ``mi.Bitmap``, its message (one line) when it cannot be read."""
+    if path.suffix.lower() not in READABLE:
+        return Image(error=f"Mitsuba's bitmap cannot read {path.suffix!r} files")
+    try:
+        rgb, _, srgb = pixels(path)
+    except Exception as exc:  # noqa: BLE001 - any unreadable file (a Git LFS pointer, ...)
+        lines = str(exc).strip().splitlines() or [type(exc).__name__]
+        return Image(error=lines[-1][:160])
+    return Image(None, srgb, looks_like_normal_map(rgb))
 
 
 class Baker:
@@ -121,15 +126,15 @@ class Baker:
 
     def _read(self, ref: TextureRef, scalar: bool, channel: str | None,
               srgb: bool) -> np.ndarray:
-        image = self.image(ref.path)
-        rgb = image.rgb
+        rgb, alpha, encoded = pixels(ref.path)  # readable: opened before
+        rgb = rgb.astype(np.float64)
         if not scalar:
-            return _srgb_to_linear(rgb) if srgb and image.srgb else rgb
+            return _srgb_to_linear(rgb) if srgb and encoded else rgb
         if channel in ("r", "g", "b"):
             return rgb[..., "rgb".index(channel)][..., None]
         wants_alpha = channel == "m" or (channel is None and ref.stmt.keyword.lower() == "map_d")
-        if wants_alpha and image.alpha is not None:
-            return image.alpha[..., None]
+        if wants_alpha and alpha is not None:
+            return alpha.astype(np.float64)[..., None]
         if wants_alpha or channel == "z":
             self.warn(f"{ref.stmt.at}: {ref.name!r} has no alpha channel"
                       f"{'' if channel != 'z' else ' (-imfchan z: depth)'}; its luminance "
@@ -174,6 +179,10 @@ class Baker:
             if option not in SUPPORTED_OPTIONS:
                 drop(ref.stmt, f"texture option {option} {' '.join(values)} has no Mitsuba "
                      "counterpart; ignored")
+            elif option in ("-s", "-o") and not np.isfinite([float(x) for x in values]).all():
+                self.warn(f"{ref.stmt.at}: {option} {' '.join(values)}: not finite; the "
+                          "texture is not scaled or offset")
+                drop(ref.stmt, f"{option} {' '.join(values)}: not finite; ignored")
             elif option in ("-s", "-o") and len(values) > 2:
                 drop(ref.stmt, f"{option}: the w component is ignored (2D textures)")
             elif option == "-bm" and ref.stmt.keyword.lower() not in ("bump", "map_bump"):
