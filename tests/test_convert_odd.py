@@ -367,3 +367,10 @@ def test_texture_options_that_are_not_numbers(tmp_path, capsys):
     target = record["materials"]["m"]["target"]["bsdf"]
     assert target["type"] == "bumpmap" and "scale" not in target
     assert "to_uv" not in inner(target)["reflectance"]
+
+
+def test_extra_values_are_ignored_with_a_warning(tmp_path, capsys):
+    result = both_ways(tmp_path, "newmtl m\nKd 0.5 0.4 0.3 1\n", capsys)
+    record, err = result["physical"]
+    assert inner(record["materials"]["m"]["target"])["reflectance"] == [0.5, 0.4, 0.3]
+    assert "warning: s.mtl:2:" in err and "the rest is ignored" in err

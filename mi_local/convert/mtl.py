@@ -15,7 +15,7 @@ options (``-s``, ``-o``, ``-clamp``, ``-bm`` ...), before or after the file name
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from mi_local.convert.text import Statement, Warn, numbers, statements
@@ -147,7 +147,15 @@ def read_mtl(path: Path, warn: Warn, materials: dict[str, Material] | None = Non
             else:
                 current.ignored.append((stmt, "names no texture file"))
             continue
-        values = numbers(stmt, NUMERIC[canonical], warn)
+        count = NUMERIC[canonical]
+        hi = count if isinstance(count, int) else count[1]
+        parsed = stmt
+        if len(stmt.args) > hi and all(_is_number(a) for a in stmt.args[:hi]):
+            # "Kd 0.5 0.4 0.3 1": the first values, as tinyobjloader and Blender read them
+            warn(f"{stmt.at}: {stmt.text}: more than {hi} value{'s' * (hi > 1)}; the rest "
+                 "is ignored")
+            parsed = replace(stmt, args=stmt.args[:hi])
+        values = numbers(parsed, count, warn)
         if values is None:
             current.ignored.append((stmt, "malformed or not finite; ignored"))
             continue
