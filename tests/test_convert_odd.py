@@ -374,3 +374,18 @@ def test_extra_values_are_ignored_with_a_warning(tmp_path, capsys):
     record, err = result["physical"]
     assert inner(record["materials"]["m"]["target"])["reflectance"] == [0.5, 0.4, 0.3]
     assert "warning: s.mtl:2:" in err and "the rest is ignored" in err
+
+
+def test_crytek_sponza_d_0_is_warned_at_each_line(tmp_path):
+    """Blender 2.7 wrote its material alpha as d: 0 on 22 of Crytek Sponza's 25."""
+    mtl_path = CORPUS / "crytek-sponza.mtl"
+    d0 = [i for i, line in enumerate(mtl_path.read_text().splitlines(), start=1)
+          if line.strip() == "d 0.000000"]
+    warnings = []
+    out = convert(CORPUS / "crytek-sponza.obj", tmp_path / "o", measure=False,
+                  warn=warnings.append)
+    assert len(d0) == 22
+    for line in d0:
+        assert warned(warnings, f"crytek-sponza.mtl:{line}:", "invisible")
+    assert sum(any(n.startswith("invisible") for n in m["notes"])
+               for m in out["materials"].values()) == 22
