@@ -266,7 +266,7 @@ def test_blender_illum_9_with_alpha_is_alpha_blended_not_glass(tmp_path, capsys)
 
 
 @pytest.mark.parametrize("extra, key, value", [
-    ("Ni 1.450000\n", "eta", 1.45), ("", "specular", 0.5)])
+    ("Ni 1.450000\n", "eta", 1.45), ("", "specular", 0.5), ("Ni 1\n", "specular", 0.5)])
 def test_blender_pbr_keeps_ks_or_ni(tmp_path, capsys, extra, key, value):
     result = both_ways(tmp_path, f"newmtl m\nKd 0.8 0.8 0.8\nKs 0.5 0.5 0.5\n{extra}Pr 0.5\n"
                        "Pm 1.5\n", capsys)
@@ -274,6 +274,9 @@ def test_blender_pbr_keeps_ks_or_ni(tmp_path, capsys, extra, key, value):
     p = inner(record["materials"]["m"]["target"])
     assert p["type"] == "principled" and p[key] == pytest.approx(value)
     assert p["metallic"] == 1.0 and "above 1" in err
+    listed = {u["statement"] for u in record["materials"]["m"]["unmapped"]}
+    assert ("Ks 0.5 0.5 0.5" in listed) == (key == "eta")  # used unless Ni gives eta
+    assert ("Ni 1" in listed) == (extra == "Ni 1\n")  # an index of 1: not used, listed
 
 
 # ------------------------------------------------------------------ cost

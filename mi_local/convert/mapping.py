@@ -200,8 +200,12 @@ def _pbr_specular(mat: Material, out: Converted, r: _Reader, spec: dict, ks) -> 
         if "Ks" in mat.values:
             out.drop(mat.values["Ks"], "principled takes eta or specular, not both (the "
                      "same Fresnel reflectance): Ni gives eta")
-    elif "Ks" in mat.values:
-        spec["specular"] = float(np.mean(ks))
+    else:
+        if "Ni" in mat.values:
+            out.drop(mat.values["Ni"], "an index of 1 or below gives principled no Fresnel "
+                     "reflection: Ks (or principled's default) gives specular instead")
+        if "Ks" in mat.values:
+            spec["specular"] = float(np.mean(ks))
 
 
 def _nonzero(rgb) -> bool:
@@ -343,7 +347,8 @@ def convert_material(mat: Material, rule: str, bake: textures.Baker, warn: Warn)
 
 #: what each family reads besides the statements every material reads (USED)
 USED = {"illum", "Ke", "map_Ke", "d", "Tr", "map_d", "bump", "map_bump", "norm"}
-READS = {"pbr": {"Kd", "map_Kd", *PBR, "map_Pr", "map_Pm"}, "glass": {"Ni", "Tf", "Kt"},
+READS = {"pbr": {"Kd", "map_Kd", *PBR, "map_Pr", "map_Pm", "Ks", "Ni"},
+         "glass": {"Ni", "Tf", "Kt"},
          "mirror": {"Ks", "map_Ks"}, "diffuse": {"Kd", "map_Kd"},
          "blinnphong": {"Kd", "Ks", "Ns", "map_Kd", "map_Ks", "map_Ns"}}
 
