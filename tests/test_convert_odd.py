@@ -392,3 +392,13 @@ def test_crytek_sponza_d_0_is_warned_at_each_line(tmp_path):
         assert warned(warnings, f"crytek-sponza.mtl:{line}:", "invisible")
     assert sum(any(n.startswith("invisible") for n in m["notes"])
                for m in out["materials"].values()) == 22
+
+
+def test_an_unwritable_texture_folder_is_exit_2(tmp_path, capsys):
+    _png(tmp_path / "t.png", (0.5, 0.5, 0.5))
+    path = quad_scene(tmp_path, "newmtl m\nKd 0.5 0.5 0.5\nmap_Kd t.png\n")  # baked: Kd x map
+    (tmp_path / "o").mkdir()
+    write(tmp_path / "o", "textures", "a file where the folder goes")
+    assert main(["convert", str(path), "--out", str(tmp_path / "o"), "--no-error"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "textures" in err and "Traceback" not in err

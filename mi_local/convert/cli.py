@@ -17,8 +17,11 @@ def cmd_convert(args) -> int:
     out = Path(args.out) if args.out else obj_path.with_name(f"{obj_path.stem}_{args.to}")
     if args.spp < 1 or args.res < 1:
         raise UsageError("--spp and --res must be >= 1")
-    result = convert(obj_path, out, args.to, args.mapping, measure=not args.no_error,
-                     spp=args.spp, res=args.res)
+    try:
+        result = convert(obj_path, out, args.to, args.mapping, measure=not args.no_error,
+                         spp=args.spp, res=args.res)
+    except OSError as exc:  # a file the conversion could not read or write: the user's
+        raise UsageError(f"{exc.filename or out}: {exc.strerror or exc}") from exc
     if not args.quiet:
         for name, record in result["materials"].items():
             print(summary_line(name, record))
