@@ -402,3 +402,24 @@ def test_an_unwritable_texture_folder_is_exit_2(tmp_path, capsys):
     assert main(["convert", str(path), "--out", str(tmp_path / "o"), "--no-error"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "textures" in err and "Traceback" not in err
+
+
+def test_a_blender_4_principled_export(tmp_path, capsys):
+    """A material as Blender 4.1's exporter writes it: no Kd, PBR lines, map_Pr and a
+    map_Bump normal map."""
+    _png(tmp_path / "base.png", (0.6, 0.4, 0.2))
+    _png(tmp_path / "rough.png", (0.7, 0.7, 0.7))
+    _png(tmp_path / "normal.png", (0.5, 0.5, 1.0))
+    result = both_ways(tmp_path, "newmtl m\nKs 0.500000 0.500000 0.500000\n"
+                       "Ke 0.000000 0.000000 0.000000\nNi 1.500000\nd 1.000000\nillum 2\n"
+                       "Pm 0.000000\nPs 0.000000\nPc 0.000000\nPcr 0.030000\naniso 0.000000\n"
+                       "anisor 0.000000\nmap_Kd base.png\nmap_Pr rough.png\n"
+                       "map_Bump -bm 1.000000 normal.png\n", capsys)
+    record, err = result["physical"]
+    target = record["materials"]["m"]["target"]
+    assert target["bsdf"]["type"] == "normalmap"
+    p = inner(target)
+    assert p["type"] == "principled" and p["eta"] == 1.5
+    assert p["base_color"]["filename"] == "textures/base.png"  # used as it is
+    assert _baked(tmp_path / "physical", p["roughness"]) == pytest.approx(0.7, abs=0.01)
+    assert "warning" not in err

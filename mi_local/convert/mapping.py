@@ -475,7 +475,7 @@ def _wrap(mat: Material, out: Converted, r: _Reader, bake) -> None:
                          "writes map_Bump: a normalmap, not a bumpmap")
         if _bump_scale(bump, r) not in (None, 1.0):
             out.drop(bump.stmt, "-bm: Mitsuba's normalmap has no strength; ignored")
-    elif bump is not None and bump.stmt.keyword == "map_Bump" and bump.path is not None:
+    elif bump is not None and bump.stmt.keyword == "map_Bump" and bake.readable(bump, out):
         out.notes.append(f"map_Bump {bump.name} ({bump.stmt.at}): a height map (bumpmap), as "
                          "the spec and assimp read it; Blender's importer would read "
                          "map_Bump as a normal map, but this image is not one")
