@@ -72,13 +72,16 @@ def test_coloured_ks_converts_within_reflectance_range(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_coloured_ks_error_is_measured_and_near_the_grey_ones(tmp_path):
+@pytest.mark.parametrize("coloured, grey, ns", [
+    ("0.034 0.032 0.029", "0.031667 0.031667 0.031667", None),  # the issue's snippet
+    ("0.8 0.4 0.1", "0.433333 0.433333 0.433333", 50)])
+def test_coloured_ks_error_is_measured_and_near_the_grey_ones(tmp_path, coloured, grey, ns):
     """The coloured mapping's preview error is within the noise level of the error of the
     grey Ks of the same mean (the mapping of Ns and the 1 / cos_o are shared)."""
     errors = {}
-    for name, ks in (("coloured", "0.8 0.4 0.1"), ("grey", "0.433333 0.433333 0.433333")):
-        result = convert(quad_scene(tmp_path, f"newmtl m\nKd 0.5 0.5 0.5\nKs {ks}\nNs 50\n"
-                                    "illum 2\n"), tmp_path / name, warn=pytest.fail)
+    for name, ks in (("coloured", coloured), ("grey", grey)):
+        text = f"newmtl m\nKd 0.5 0.5 0.5\nKs {ks}\n{f'Ns {ns}' if ns else ''}\nillum 2\n"
+        result = convert(quad_scene(tmp_path, text), tmp_path / name, warn=pytest.fail)
         errors[name] = result["materials"]["m"]["error"]
     c, g = errors["coloured"], errors["grey"]
     assert c["relmse"] > 0 and not c.get("exact")
