@@ -426,3 +426,19 @@ def test_a_blender_4_principled_export(tmp_path, capsys):
     assert p["base_color"]["filename"] == "textures/base.png"  # used as it is
     assert _baked(tmp_path / "physical", p["roughness"]) == pytest.approx(0.7, abs=0.01)
     assert "warning" not in err
+
+
+@pytest.mark.parametrize("snippet", [
+    # Sibenik's staklo_crveno (McGuire's archive): a coloured Ks on a translucent plastic
+    "Ns 256\nNi 1\nd 0.8\nTr 0.2\nTf 0.8 0.8 0.8\nillum 2\nKd 0.441176 0.103922 0.049020\n"
+    "Ks 0.882353 0.207843 0.098039\n",
+    # Sibenik's staklo_zeleno: glass of index 1 with d 0
+    "Ns 256\nNi 1\nd 0\nTr 0\nTf 0.066667 0.631373 0.074510\nillum 4\nKd 0 0 0\nKs 0.1 0.1 0.1\n",
+    # the conference room's steel: Refl as a colour
+    "Kd 0.6 0.6 0.6\nKa 0.6 0.6 0.6\nKs 0.6 0.6 0.6\nRefl 0.9 0.9 0.9\n",
+])
+def test_snippets_of_mcguires_scenes(tmp_path, capsys, snippet):
+    for record, err in both_ways(tmp_path, f"newmtl m\n{snippet}", capsys).values():
+        assert "refuses its" not in err and "not found" not in err
+        assert inner(record["materials"]["m"]["target"])["type"] in (
+            "roughplastic", "blinnphong", "dielectric")
