@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 from test_convert import QUAD, directions, quad_scene, write
 
-import mi_local
 from mi_local.cli import main
 from mi_local.convert import convert, exact, mapping, preview, textures
 from mi_local.convert.mtl import read_mtl
@@ -345,7 +344,6 @@ def test_real_world_files_convert_both_ways(tmp_path, capsys, obj_path):
         assert set(record["materials"]) == set(names)  # every material, none grey-defaulted
         assert not any("refuses" in w for w in record["warnings"])
         renders(tmp_path / to)
-    mi_local.register("llvm_ad_rgb")
 
 
 def test_corpus_sources_name_every_file():
