@@ -12,8 +12,8 @@ their own seeds),
 is an unbiased estimate of the squared relative bias theta = mean(b^2 / (w + eps)^2)
 (b = E[e] - E[r] per pixel and channel): d_i and d_j are independent with mean b,
 and w is fixed given its own renders. Another seed renders another weight, and the
-estimand moves with it, so the weight's noise is part of the estimate's. The renders' own variance and the weight's
-correlation with them (a ratio bias: the older two-half estimator divided by the
+estimand moves with it, so the weight's noise is part of the estimate's. The
+renders' own variance and the weight's correlation with them (a ratio bias: the older two-half estimator divided by the
 mean of the very renders it multiplied) are both gone. A weight made of the other
 parts (w_ij: the reference's parts but i and j) was tried first: it is unbiased
 too, but it couples every pair of parts through the weights, and the variance
@@ -23,8 +23,8 @@ fixed weight).
 
 Its uncertainty is Monte Carlo noise only: the parts' (the independent units, K - 1
 degrees of freedom) by the U-statistic's own variance estimator, and the weight's by
-the jackknife over its renders (:func:`estimate`). How the true bias varies across the image is not uncertainty:
-the estimand is the mean over a fixed set of pixels. Contrasts of several
+the jackknife over its renders (:func:`estimate`). How the true bias varies across
+the image is not uncertainty: the estimand is the mean over a fixed set of pixels. Contrasts of several
 estimates that share parts (two mappings measured against the same empirical
 parts, two models against the same reference) are estimated the same way, paired
 part by part.

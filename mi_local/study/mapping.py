@@ -48,7 +48,8 @@ def compare(alphas: dict[str, float], render_at: Callable[[float, str], np.ndarr
     pair's weight renders, which enter no product.
 
     The search's objective is :func:`~mi_local.study.bias.cross_relmse` of its two
-    renders against the two halves of ``emp``, relative to the mean of ``weights``. The closed-form mappings are evaluated on it first;
+    renders against the two halves of ``emp``, relative to the mean of ``weights``.
+    The closed-form mappings are evaluated on it first;
     the golden-section search brackets the best of them by 2.5x either way, and the
     image-space fit is the best point evaluated, closed forms included, so it never
     loses to them on the search's own renders. Each mapping's squared bias is then
