@@ -13,8 +13,9 @@ is an unbiased estimate of the squared relative bias theta = mean(b^2 / (w + eps
 (b = E[e] - E[r] per pixel and channel): d_i and d_j are independent with mean b,
 and w is fixed given its own renders. Another seed renders another weight, and the
 estimand moves with it, so the weight's noise is part of the estimate's. The
-renders' own variance and the weight's correlation with them (a ratio bias: the older two-half estimator divided by the
-mean of the very renders it multiplied) are both gone. A weight made of the other
+renders' own variance and the weight's correlation with them (a ratio bias: the
+older two-half estimator divided by the mean of the very renders it multiplied)
+are both gone. A weight made of the other
 parts (w_ij: the reference's parts but i and j) was tried first: it is unbiased
 too, but it couples every pair of parts through the weights, and the variance
 estimator below then overstated the noise 2x on real renders (measured: 0.0098
