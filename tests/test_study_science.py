@@ -263,6 +263,8 @@ def test_signed_difference_says_which_side_is_brighter():
     assert bright["verdict"] == "empirical brighter" and bright["low"] > 0
     dark = bias.signed(_parts(rng, w * 0.98, 0.05), _parts(rng, w, 0.05), w)
     assert dark["verdict"] == "physical brighter"
+    same = _parts(rng, w, 0.05)  # two routes to the same number, apart by float round-off
+    assert bias.signed(same * (1 + 1e-7), same, w)["verdict"] == "tie"
     values = [bias.signed(_parts(rng, w, 0.3), _parts(rng, w, 0.3), w) for _ in range(200)]
     assert 0.9 <= np.mean([v["low"] <= 0 <= v["high"] for v in values]) <= 0.99
 

@@ -51,6 +51,10 @@ RELMSE_EPS = 0.01  # pbrt's, as in mi_local.metrics
 #: a pair "agrees" when its squared relative bias is shown below this margin, a tenth of
 #: the 1 % relMSE target (a floor that small moves the time to the target by 10 % at most)
 EQUIVALENCE_MARGIN = 0.1 * TARGET
+#: a signed mean relative difference whose interval lies within +-ROUNDOFF is float
+#: round-off between two routes to the same number (d3dpoint with k = (0, 0, 1) against
+#: point: 1e-9), not a brighter side
+ROUNDOFF = 1e-5
 MIN_PARTS = 4  # the variance needs two disjoint pairs of parts
 
 _T_ONE95 = (6.314, 2.920, 2.353, 2.132, 2.015, 1.943, 1.895, 1.860, 1.833, 1.812, 1.796, 1.782,
@@ -226,14 +230,16 @@ def signed(emp: Sequence[np.ndarray] | np.ndarray, ref: Sequence[np.ndarray] | n
     """The signed mean relative difference mean((e - r) / (w + eps)) over pixels and
     channels (w the mean of ``weights``), which side is brighter: one value per part,
     with Student's interval over the K parts; ``verdict`` ``empirical brighter``,
-    ``physical brighter`` or ``tie``."""
+    ``physical brighter`` or ``tie`` (the interval holds 0, or lies within
+    +-:data:`ROUNDOFF`)."""
     e, r = as_parts(emp), as_parts(ref)
     k = e.shape[0]
     w = np.asarray(weights, np.float64).reshape((-1, *e.shape[1:])).mean(axis=0)
     per_part = ((e - r) / (w + RELMSE_EPS)).reshape(k, -1).mean(axis=1)
     se = float(per_part.std(ddof=1) / math.sqrt(k))
     out = with_interval({"value": float(per_part.mean()), "se": se, "dof": k - 1})
-    out["verdict"] = ("physical brighter" if out["high"] < 0 else
+    roundoff = max(abs(out["low"]), abs(out["high"])) < ROUNDOFF
+    out["verdict"] = ("tie" if roundoff else "physical brighter" if out["high"] < 0 else
                       "empirical brighter" if out["low"] > 0 else "tie")
     return out
 
