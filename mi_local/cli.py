@@ -147,9 +147,10 @@ def build_parser() -> argparse.ArgumentParser:
     # add_*_command(subparsers) adds one subcommand whose args.func runs it
     from mi_local.convert.cli import add_convert_command
     from mi_local.stability import add_stability_command
-    from mi_local.study.cli import add_report_command
+    from mi_local.study.cli import add_report_command, add_view_command
 
-    for add_command in (add_report_command, add_stability_command, add_convert_command):
+    for add_command in (add_report_command, add_view_command, add_stability_command,
+                        add_convert_command):
         add_command(sub)
     return parser
 

@@ -81,11 +81,15 @@ def _as_rgb(image) -> np.ndarray:
     return np.ascontiguousarray(arr[:, :, :3])
 
 
-def write_exr(target: str | os.PathLike, image, metadata: Mapping[str, object] | None = None) -> None:
-    """Write a float32 RGB EXR; ``metadata`` entries become string attributes."""
+def write_exr(target: str | os.PathLike, image, metadata: Mapping[str, object] | None = None,
+              half: bool = False) -> None:
+    """Write a float32 (or, ``half``, half-float) RGB EXR; ``metadata`` entries become
+    string attributes."""
     import OpenEXR
 
     rgb = _as_rgb(image)
+    if half:  # clipped to the half range: a larger value would become inf
+        rgb = np.where(np.isfinite(rgb), np.clip(rgb, -65504, 65504), rgb).astype(np.float16)
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     for key, value in (metadata or {}).items():
         header[str(key)] = str(value)
@@ -95,16 +99,25 @@ def write_exr(target: str | os.PathLike, image, metadata: Mapping[str, object] |
 
 
 def read_exr(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, object]]:
-    """(H, W, 3) float32 pixels and the header of an EXR written by :func:`write_exr`."""
+    """(H, W, 3) float32 pixels and the header of an EXR: RGB, RGBA (alpha dropped) or
+    one channel (Y, or the first there is) repeated as grey."""
     import OpenEXR
 
     with OpenEXR.File(str(path)) as f:
         header = dict(f.header())
         channels = f.channels()
-        if "RGB" in channels:
-            rgb = np.asarray(channels["RGB"].pixels, dtype=np.float32)
+        for name in ("RGB", "RGBA"):
+            if name in channels:
+                rgb = np.asarray(channels[name].pixels, dtype=np.float32)[..., :3]
+                break
         else:
-            rgb = np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in "RGB"], -1)
+            if all(c in channels for c in "RGB"):
+                rgb = np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in "RGB"],
+                               -1)
+            else:
+                one = channels["Y"] if "Y" in channels else next(iter(channels.values()))
+                grey = np.asarray(one.pixels, dtype=np.float32)
+                rgb = np.repeat(grey.reshape(grey.shape[:2])[..., None], 3, -1)
     return rgb, header
 
 

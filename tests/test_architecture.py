@@ -20,7 +20,7 @@ MAX_LINES = 600
 STUDY_LAYERS = {
     "spec": 0, "resources": 0, "scenes": 0, "cache": 0, "convergence": 0, "brdf": 0, "prism": 0,
     "cluster": 0, "mapping": 0, "findings": 0, "viewer": 0, "plan": 0, "reduce": 0,
-    "results": 0, "shape": 0,
+    "results": 0, "shape": 0, "compare": 0,
     "execute": 1,
     "runner": 2, "bench": 3, "figures": 3, "distributed": 3, "page": 3, "report": 4, "cli": 5,
 }

@@ -151,7 +151,7 @@ def check_refuse(case: Case) -> dict:
     except Exception as exc:  # Mitsuba reports a plugin's error as RuntimeError
         message = str(exc).strip().splitlines()[-1]
         if f"'{param}'" not in message and f'"{param}"' not in message:
-            failures.append(f"error does not name '{param}': {message[:120]}")
-    notes = [f"refused clearly: {message[-120:]}"] if not failures else []
+            failures.append(f"error does not name '{param}': {message}")
+    notes = [f"refused clearly: {message}"] if not failures else []  # whole: a cut one misleads
     return row(case, worst=0.0, nonfinite=(0, 0), consistency="n/a", albedo="n/a",
                failures=failures, notes=notes)

@@ -136,6 +136,45 @@ def add_report_command(subparsers) -> None:
     r.set_defaults(func=cmd_report)
 
 
+def add_view_command(subparsers) -> None:
+    v = subparsers.add_parser("view", help="write a standalone HTML page that compares EXR "
+                              "files in the report's viewer (data inline: one file, offline)")
+    v.add_argument("images", nargs="+", metavar="IMAGE.exr", help="the images, of one size")
+    v.add_argument("--names", nargs="+", metavar="NAME",
+                   help="their labels (default: the file names)")
+    v.add_argument("--reference", type=int, default=0, metavar="N",
+                   help="the error panel's reference, 1-based (default: the last image)")
+    v.add_argument("--out", default="view.html", metavar="PAGE.html",
+                   help="the page to write (default: view.html)")
+    v.add_argument("--title", default=None, help="the page's title")
+    add_debug_flag(v)
+    v.set_defaults(func=cmd_view)
+
+
+def cmd_view(args) -> int:
+    from mi_local.study import compare
+
+    if args.names is not None and len(args.names) != len(args.images):
+        raise UsageError(f"view: {len(args.names)} --names for {len(args.images)} images")
+    if not 0 <= args.reference <= len(args.images):
+        raise UsageError(f"view: --reference {args.reference}: 1 to {len(args.images)}")
+    names = args.names or [Path(p).name for p in args.images]
+    arrays = []
+    for path, name in zip(args.images, names, strict=True):
+        try:
+            arrays.append(compare.as_image(path, name))
+        except (OSError, ValueError) as exc:  # a missing or unreadable file: one line, status 2
+            raise UsageError(str(exc)) from None
+    try:
+        comparison = compare.Comparison(arrays, names, reference=args.reference - 1,
+                                        title=args.title or " vs ".join(names))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    out = comparison.save(args.out)
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB, {len(arrays)} images)")
+    return 0
+
+
 def cmd_report(args) -> int:
     if args.schema:
         from mi_local.study import results

@@ -19,6 +19,7 @@ import numpy as np
 from mi_local import io, metrics
 from mi_local.study import brdf, viewer
 from mi_local.study.convergence import TARGET
+from mi_local.study.findings import fmt_t
 from mi_local.study.reduce import Measured
 from mi_local.study.spec import BUDGETS
 
@@ -173,7 +174,9 @@ def colorbar_png(out_dir: Path) -> str:
 
 def pair_images(fig_dir: Path, exp_name: str, group, shown: list) -> list[dict]:
     """Per pair: the viewer's float data (``data/KEY.js``: converged and equal-time
-    images, FLIP) and the converged PNGs with their relMSE map (downloads)."""
+    images, FLIP), the converged PNGs with their relMSE map and the converged images as
+    half-float EXR (downloads); a group of more than two pairs with one reference also gets
+    a viewer of all its images (:func:`viewer.group_set`), sharing the pairs' data."""
     out_dir = fig_dir.parent
     images = []
     for k, (pair, r) in enumerate(shown):
@@ -182,22 +185,39 @@ def pair_images(fig_dir: Path, exp_name: str, group, shown: list) -> list[dict]:
         io.write_png(f"{stem}_emp.png", r["emp"])
         io.write_png(f"{stem}_ref.png", r["ref"])
         error_png(Path(f"{stem}_err.png"), metrics.relmse_map(r["emp"], r["ref"]))
+        exr = {}
+        for role in ("emp", "ref"):  # half floats: what the viewer holds, at half the size
+            io.write_exr(f"{stem}_{role}.exr", r[role], {"mi_local": f"{pair.name}: {role}"},
+                         half=True)
+            exr[role] = _rel(Path(f"{stem}_{role}.exr"), out_dir)
         key = viewer.key_of(exp_name, group.name, pair.name)
-        sets = {"converged": (r["emp"], r["ref"])}
-        if r.get("emp_t") is not None:  # the two models after the same render time
-            sets["equal_time"] = (r["emp_t"], r["ref_t"])
-        data = viewer.write_data(out_dir, key, sets, {"emp": pair.empirical.label,
-                                                      "ref": pair.reference.label})
-        m = r["numbers"]["metrics"]
-        entry = {"head": head, "empirical": pair.empirical.label,
-                 "reference": pair.reference.label, "relmse": m["relmse"],
+        emp_l, ref_l = pair.empirical.label, pair.reference.label
+        sets = [viewer.image_set("converged", "converged", [(emp_l, r["emp"], "converged"),
+                                                            (ref_l, r["ref"], "converged")], 1)]
+        numbers = r["numbers"]
+        if r.get("emp_t") is not None:  # the two sides after the same render time
+            et = numbers["convergence"]["equal_time_image"]
+            sets.append(viewer.image_set("equal_time", "equal time", [
+                (f"{emp_l}, {fmt_t(et['emp_time'])}", r["emp_t"],
+                 f"{et['emp_spp']} spp in {fmt_t(et['emp_time'])}"),
+                (f"{ref_l}, {fmt_t(et['time'])}", r["ref_t"],
+                 f"{et['ref_spp']} spp in {fmt_t(et['time'])}"),
+                (f"{ref_l}, converged", [key, 0, 1], "converged")], 2))
+        data = viewer.write_data(out_dir, key, sets)
+        m = numbers["metrics"]
+        entry = {"head": head, "empirical": emp_l, "reference": ref_l, "relmse": m["relmse"],
                  "flip": m.get("flip"), "pair": pair.name, "key": key, "data": data,
-                 "shape": list(np.shape(r["emp"])),
+                 "shape": list(np.shape(r["emp"])), "exr": exr,
+                 "flip_quartiles": [float(q) for q in np.quantile(
+                     metrics.flip(r["emp"], r["ref"])[1], [0.25, 0.5, 0.75, 1.0])],
                  **{role: _rel(Path(f"{stem}_{role[:3]}.png"), out_dir)
                     for role in ("emp", "ref", "err")}}
         if r.get("emp_t") is not None:
-            entry["equal_time"] = dict(r["numbers"]["convergence"]["equal_time_image"])
+            entry["equal_time"] = dict(numbers["convergence"]["equal_time_image"])
         images.append(entry)
+    together = viewer.group_set(images)
+    if together:
+        viewer.write_data(out_dir, viewer.group_key(exp_name, group.name), together)
     return images
 
 

@@ -16,11 +16,13 @@ import math
 import re
 from collections.abc import Callable
 
+from mi_local.study import viewer
 from mi_local.study.convergence import EQUIVALENCE_MARGIN
 from mi_local.study.findings import MAPPINGS, fmt_t
+from mi_local.study.results import SCHEMA_FILE
 
 #: the files of ``mi_local/study/assets`` a report folder gets
-ASSETS = ("report.css", "viewer.js")
+ASSETS = ("report.css", "viewer.css", "viewer.js")
 COLORMAPS = "colormaps.js"
 
 def fmt_g(v) -> str:
@@ -69,8 +71,9 @@ class Page:
     # ------------------------------------------------------------ pieces
 
     def table(self, head: list[str], rows: list[list], name: str,
-              left: int | set[int] = 1) -> str:
-        """An HTML table with a link to the same table as ``tables/NAME.csv``."""
+              left: int | set[int] = 1, cards: bool = False) -> str:
+        """An HTML table with a link to the same table as ``tables/NAME.csv``; ``cards``: on a
+        narrow screen each row is a card, its cells labelled with their column's name."""
         lefts = set(range(left)) if isinstance(left, int) else left
         stem, n = re.sub(r"[^A-Za-z0-9_.-]+", "_", name), 2
         path = f"tables/{stem}.csv"
@@ -81,12 +84,13 @@ class Page:
         writer.writerow(head)
         writer.writerows([_plain(c) for c in row] for row in rows)
         self.csv[path] = buf.getvalue()
-        out = ["<div class='tablewrap'><table><tr>" + "".join(
+        label = [f" data-label='{html.escape(h, quote=True)}'" if cards else "" for h in head]
+        out = [f"<div class='tablewrap'><table{' class=cards' if cards else ''}><tr>" + "".join(
             f"<th class='l'>{html.escape(h)}</th>" if i in lefts else f"<th>{html.escape(h)}</th>"
             for i, h in enumerate(head)) + "</tr>"]
         for row in rows:
             out.append("<tr>" + "".join(
-                f"<td class='l'>{c}</td>" if i in lefts else f"<td>{c}</td>"
+                f"<td class='l'{label[i]}>{c}</td>" if i in lefts else f"<td{label[i]}>{c}</td>"
                 for i, c in enumerate(row)) + "</tr>")
         return ("\n".join(out) + f"</table></div><div class='csv'><a href='{path}'>CSV</a></div>")
 
@@ -106,62 +110,49 @@ class Page:
 
     @staticmethod
     def viewer(im: dict) -> str:
-        """One pair's comparison viewer (the contract in the README, "The report page")."""
-        key = html.escape(im["key"])
-        name = html.escape(im.get("pair", im["key"]), quote=True)
+        """One pair's comparison viewer (the contract in the README, "The comparison viewer"):
+        its converged set and, where measured, the equal-time set, in which each side shows
+        its own time and the error is against the converged reference, as the header says."""
         emp, ref = html.escape(im["empirical"]), html.escape(im["reference"])
         et = im.get("equal_time")
         stats = f"relMSE {im['relmse']:.3g}" + (
-            f" &middot; FLIP {im['flip']:.3g}" if im.get("flip") is not None else "")
-        sets = "<option value='converged'>converged</option>"
+            f" &middot; FLIP mean {im['flip']:.3g}" if im.get("flip") is not None else "")
+        if im.get("flip_quartiles"):
+            q1, med, q3, top = im["flip_quartiles"]
+            stats += f" (median {med:.3g}, quartiles {q1:.3g}-{q3:.3g}, max {top:.3g})"
+        note = ""
         if et:
-            sets += f"<option value='equal_time'>equal time ({fmt_t(et['time'])})</option>"
-            stats += (f" &middot; at equal time {fmt_t(et['time'])} (empirical {et['emp_spp']} "
-                      f"spp, physical {et['ref_spp']} spp): empirical relMSE "
-                      f"{et['emp_relmse']:.3g}, physical {et['ref_relmse']:.3g} (against the "
-                      f"physical converged image)")
-        h, w = im.get("shape", [1, 1])[:2]
-        panel = ("<div class='panel'><div class='panel-title'></div>"
-                 "<canvas class='panel-canvas' width='256' height='256'></canvas>{extra}</div>")
-        legend = ("<div class='legendrow'><span data-legend-lo></span><canvas class='legend'>"
-                  "</canvas><span data-legend-hi></span></div>")
-        downloads = " &middot; ".join(
-            f"<a href='{html.escape(im[r])}'>{n} PNG</a>" for r, n in
-            (("emp", "empirical"), ("ref", "physical"), ("err", "relMSE map")) if im.get(r))
-        return (
-            f"<div class='viewer' data-viewer='{name}' data-key='{key}' tabindex='0' "
-            f"style='--aspect:{w}/{h}' "
-            f"aria-label='comparison of {emp} and {ref}'>"
-            f"<div class='vhead'><span class='vname'>{html.escape(im['head'])}</span>"
-            f"<span class='vstats'>{stats}</span></div>"
-            "<div class='controls'>"
-            f"<span class='tabs' title='hover to see, click to keep; key f flips'>"
-            f"<button type='button' data-show='emp'>A: {emp}</button>"
-            f"<button type='button' data-show='ref'>B: {ref}</button></span>"
-            f"<label>images <select data-set>{sets}</select></label>"
-            "<label>exposure <input type='range' data-exposure min='-10' max='10' step='0.1' "
-            "value='0'><span class='val' data-exposure-value></span></label>"
-            "<label>gamma <input type='range' data-gamma min='1' max='3' step='0.1' "
-            "value='2.2'><span class='val' data-gamma-value></span></label>"
-            "<label>channel <select data-channel><option value='-1'>RGB</option>"
-            "<option value='0'>R</option><option value='1'>G</option><option value='2'>B"
-            "</option><option value='3'>mean</option></select></label>"
-            "<label>error <select data-metric><option value='relmse'>relMSE</option>"
-            "<option value='abs'>|difference|</option><option value='signed'>signed "
-            "difference</option><option value='flip'>FLIP</option></select></label>"
-            "<label title='top of the error colour scale, log10'>error max <input "
-            "type='range' data-error-scale min='-4' max='2' step='0.05' value='1'></label>"
-            "<button type='button' data-reset>reset view</button></div>"
-            "<div class='panels'>" + panel.format(extra="") + panel.format(extra="")
-            + panel.format(extra=legend) + "</div>"
-            "<div class='readout'><span data-px></span>"
-            f"<span><b>A: {emp}</b> <span data-value='emp'>-</span></span>"
-            f"<span><b>B: {ref}</b> <span data-value='ref'>-</span></span>"
-            "<span><b>error</b> <span data-value='err'>-</span></span></div>"
-            "<div class='help'>f or hover A/B: flip &middot; wheel or +/-: zoom (all panels) "
-            "&middot; drag: pan &middot; double-click or 0: reset &middot; e / E: exposure "
-            "&middot; c: channel &middot; m: error metric &middot; t: converged / equal time"
-            + (f" &middot; {downloads}" if downloads else "") + "</div></div>")
+            note = (f"Equal time (the &ldquo;images&rdquo; menu or t): {emp} after "
+                    f"{fmt_t(et['emp_time'])} ({et['emp_spp']} spp), relMSE "
+                    f"{et['emp_relmse']:.3g}; {ref} after {fmt_t(et['time'])} ({et['ref_spp']} "
+                    f"spp), relMSE {et['ref_relmse']:.3g}: both against the converged {ref} "
+                    f"(image 3 of that set, the error panel's reference).")
+        downloads = [(f"{label} {kind}", im[k][r] if kind == "EXR" else im[r])
+                     for r, label in (("emp", im["empirical"]), ("ref", im["reference"]))
+                     for kind, k in (("EXR", "exr"), ("PNG", r)) if im.get(k)]
+        if im.get("err"):
+            downloads.append(("relMSE map PNG", im["err"]))
+        return viewer.viewer_html(im["key"], im.get("pair", im["key"]),
+                                  html.escape(im["head"]), stats, im.get("shape", [1, 1]),
+                                  downloads, note, sources=[im["data"]] if im.get("data") else [])
+
+    @staticmethod
+    def group_viewer(sec: dict, g: dict) -> str:
+        """The viewer of all of a group's images (number keys switch them), if it has one."""
+        sets = viewer.group_set(g.get("images", []))
+        if not sets:
+            return ""
+        s = sets[0]
+        against = html.escape(s["images"][s["ref"]]["label"])
+        downloads = [(f"{im['empirical']} ({im['head']}) EXR", im["exr"]["emp"])
+                     for im in g["images"] if im.get("exr")]
+        key = viewer.group_key(sec["name"], g["name"])
+        return viewer.viewer_html(
+            key, f"{sec['name']}.{g['name']} (all)",
+            f"all {len(s['images'])} images of the group", f"keys 1-{min(9, len(s['images']))}: "
+            f"image; error against {against} (the reference menu picks another)",
+            g["images"][0].get("shape", [1, 1]), downloads,
+            sources=[viewer.data_path(key), *viewer.group_sources(g["images"])])
 
     # ------------------------------------------------------------ groups
 
@@ -170,12 +161,18 @@ class Page:
         parts = []
         if g.get("note"):
             parts.append(f"<p>{rst_inline(g['note'])}</p>")
+        parts.append(self.group_viewer(sec, g))
         parts.extend(self.viewer(im) for im in g.get("images", []) if "key" in im)
-        parts.append("<p class='meta'>Each viewer: A the empirical model, B the physical "
-                     "one, and their per-pixel error (of A against B in the chosen metric and "
-                     "channel). Converged: both models at the converged budget; equal time: "
-                     "each after the same render time, from the first seed's progressive "
-                     "ladders. Exposure and gamma act on the float pixels.</p>")
+        if g.get("images"):
+            refs = sorted({im["reference"] for im in g["images"]})
+            parts.append("<p class='meta'>Each viewer: image 1 is the pair's setup, image 2 its "
+                         f"reference ({html.escape(', '.join(refs))}); the error panel shows the "
+                         "chosen image against the reference, in the chosen metric and channel. "
+                         "Converged: both at the converged budget; equal time: each after about "
+                         "the same render time (each side's own time in its label), from the first "
+                         "seed's progressive ladders. Exposure, curve and display act on the "
+                         "float pixels; each viewer links its converged images as half-float "
+                         "EXR.</p>")
         rows = []
         for p in g["pairs"]:
             m, c = p["metrics"], p["convergence"]
@@ -211,10 +208,12 @@ class Page:
                      f"{fmt_g(r['emp_relmse'])} &plusmn; {fmt_g(r['emp_relmse_noise'])}"
                      + (" *" if r["emp_extrapolated"] else ""), fmt_g(r["difference_95"]),
                      r["winner"]] for r in c["equal_time"]]
+            params = (_params(p["params_empirical"]), _params(p["params_reference"]))
             det.append(f"<p><b>{html.escape(p['name'])}</b> ({html.escape(p['empirical'])} vs "
-                       f"{html.escape(p['reference'])}; params "
-                       f"{html.escape(str(p['params_empirical']))} / "
-                       f"{html.escape(str(p['params_reference']))})</p>")
+                       f"{html.escape(p['reference'])}"
+                       + (f"; parameters {params[0]} / {params[1]}" if any(
+                           p[k] for k in ("params_empirical", "params_reference")) else "")
+                       + ")</p>")
             det.append(self.table(["time budget", "phys. spp", "phys. relMSE ± noise",
                                    "emp. spp", "emp. relMSE vs phys. ± noise", "95% half-width",
                                    "winner"], rows, f"{name}.equal_time.{p['name']}"))
@@ -251,17 +250,16 @@ class Page:
     def mapping(self, sec_name: str, m: dict) -> str:
         keys = list(m["fits"])
         image = m.get("image_weighted")
-        rows = []
-        for i, p in enumerate(m["p"]):
-            row = [fmt_g(p)]
-            for k in keys:
+        rows = []  # one row per exponent and fit, so that the table stays narrow
+        for k in keys:
+            for i, p in enumerate(m["p"]):
                 own = m["walter"][k.split("/")[0]][i]
                 a = m["fits"][k]["alpha"][i]
-                row += [fmt_g(own), f"{a:.4g} ({a / own:.2f}x)"]
+                row = [html.escape(k), fmt_g(p), fmt_g(own), f"{a:.4g} ({a / own:.2f}x)"]
                 if image:
                     a = image["fits"][k]["alpha"][i]
                     row.append(f"{a:.4g} ({a / own:.2f}x)")
-            rows.append(row)
+                rows.append(row)
         against = ("F = 1 roughconductor" if m.get("int_ior") is None else
                    f"roughdielectric of int_ior {html.escape(str(m['int_ior']))} (eta "
                    f"{m['eta']:.4f}), over its whole BSDF: the grid on both sides of the "
@@ -295,12 +293,10 @@ class Page:
                 "microfacet peak there. The image-weighted fit sees the directions the image "
                 "sees instead.</p>")
         parts.extend(self.figure(f) for f in m["figures"])
-        head = ["p"]
-        for k in keys:
-            head += [f"Walter {k.split('/')[0]}", f"grid fit {k} (vs Walter)"]
-            if image:
-                head.append(f"image-weighted fit {k} (vs Walter)")
-        parts.append(self.table(head, rows, f"{sec_name}.exponent_to_roughness"))
+        head = ["model / distribution", "p", "Walter alpha", "grid fit alpha (vs Walter)"]
+        if image:
+            head.append("image-weighted fit alpha (vs Walter)")
+        parts.append(self.table(head, rows, f"{sec_name}.exponent_to_roughness", left=2))
         return "\n".join(parts)
 
     # ------------------------------------------------------------ sections
@@ -349,7 +345,7 @@ class Page:
             body = [f"<h3>{html.escape(t['title'])}</h3>"]
             if t["note"]:
                 body.append(f"<p>{rst_inline(t['note'])}</p>")
-            body.append(self.table(t["columns"], [[html.escape(c) for c in row]
+            body.append(self.table(t["columns"], [[rst_inline(c) for c in row]
                                                   for row in t["cells"]],
                                    f"{sec['name']}.{t['name']}", left={0, len(t["columns"]) - 1}))
             body.extend(self.figure(f, image=True) for f in t.get("figures", []))
@@ -364,8 +360,8 @@ class Page:
 
     # ------------------------------------------------------------ the page
 
-    def render(self, sections: list[dict], header: dict, summary: list[dict],
-               data_scripts: list[str]) -> str:
+    def render(self, sections: list[dict], header: dict, summary: list[dict]) -> str:
+        """The page; each viewer loads its data script when first shown (``data-src``)."""
         h = header
         cards = []
         for sec in sections:
@@ -382,7 +378,8 @@ class Page:
         out = ["<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
                "<meta name='viewport' content='width=device-width, initial-scale=1'>",
                "<title>mi_local: empirical vs physical</title>",
-               "<link rel='stylesheet' href='report.css'></head><body>",
+               "<link rel='stylesheet' href='report.css'><link rel='stylesheet' href='viewer.css'>"
+               "</head><body>",
                "<h1>Empirical lighting models against physically based references</h1>",
                f"<p class='meta'>budget <b>{fmt_g(h['budget'])}</b> &middot; {fmt_g(h['date'])}"
                + (f" &middot; wall time {fmt_t(h.get('wall_seconds'))}"
@@ -391,7 +388,8 @@ class Page:
                f"&middot; LLVM {fmt_g(h['llvm'])} &middot; mi_local {fmt_g(h['mi_local'])} "
                f"&middot; {fmt_g(h['variant'])} &middot; {fmt_g(h['cpu'])} ({h['cores']} cores, "
                f"{h['threads']} drjit threads) &middot; Python {fmt_g(h['python'])} &middot; "
-               "all numbers in <a href='results.json'>results.json</a></p>",
+               "all numbers in <a href='results.json'>results.json</a> (its JSON Schema: "
+               f"<a href='{SCHEMA_FILE}'>{SCHEMA_FILE}</a>)</p>",
                "<h2 id='answers'>The answers</h2>", "<div class='answers'>" + "".join(cards)
                + "</div>",
                "<details class='more'><summary>How to read the numbers</summary><p>relMSE is "
@@ -406,14 +404,21 @@ class Page:
                "Times are render times with the one-off kernel compilation "
                "excluded (reported per setup at the end of each section). Time to 1%: for a "
                "sweep, the slowest step (never when any step's bias floor is above 1%); for a "
-               "set of sampling strategies, the fastest one.</p></details>",
+               "set of sampling strategies, the fastest one.</p><p>FLIP is HDR-FLIP (Andersson et al. "
+               "2021, flip-evaluator) at its default of 67 pixels per degree: a 0.7 m wide "
+               "3840-pixel screen seen from 0.7 m, one image pixel to one screen pixel. The "
+               "page shows the 64-pixel images enlarged (about 6.6 times at 1440 px wide), so "
+               "on the page an error looks larger than FLIP assumes. The exposures HDR-FLIP "
+               "tone-maps at (ACES) run from a start to a stop exposure set by each "
+               "reference's own luminance range. Each viewer's header gives FLIP's mean, "
+               "median, quartiles and maximum; with the error menu on FLIP, its statistics "
+               "line and histogram give them for the region shown.</p></details>",
                self._toc(sections),
                "<details class='more' id='summary'><summary>Summary table (every comparison)"
-               "</summary>" + self.table(["experiment", "pair", "bias (relMSE at convergence)",
+               "</summary>" + self.table(["experiment", "pair", "relMSE at convergence (noise included)",
                                           "time to 1% relMSE", "finding"], rows, "summary",
-                                         left={0, 1, 4}) + "</details>"]
+                                         left={0, 1, 4}, cards=True) + "</details>"]
         out.extend(self.section(sec) for sec in sections)
-        out.extend(f"<script src='{html.escape(s)}'></script>" for s in data_scripts)
         out.append(f"<script src='{COLORMAPS}'></script><script src='viewer.js'></script>")
         out.append("</body></html>")
         return "\n".join(out)
@@ -431,10 +436,17 @@ class Page:
                 + "".join(items) + "</ul></details></nav>")
 
 
+def _params(params: dict) -> str:
+    """A setup's parameters as ``name = value`` (escaped), "none" for none."""
+    return ", ".join(f"{html.escape(str(k))} = {fmt_g(v)}" for k, v in params.items()) or "none"
+
+
 def _sq(sq: dict) -> str:
-    """A squared bias, its 95 % interval and its verdict."""
-    return (f"{fmt_g(sq['value'])} [{fmt_g(sq['low'])}, {fmt_g(sq['high'])}] "
-            f"{html.escape(sq['verdict'])}")
+    """A squared bias, its 95 % interval and its verdict; an estimate below 0 (the halves'
+    noise, since the squared bias itself is not negative) is shown as such."""
+    v = sq["value"]
+    shown = (f"&le; 0 (estimate {fmt_g(v)})" if isinstance(v, float) and v < 0 else fmt_g(v))
+    return f"{shown} [{fmt_g(sq['low'])}, {fmt_g(sq['high'])}] {html.escape(sq['verdict'])}"
 
 
 def _speed(p: dict) -> str:

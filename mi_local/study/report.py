@@ -85,15 +85,16 @@ def write_report(out_dir: Path, sections: list[dict], header: dict) -> Path:
     sections = [{**sec, "answer": answer(sec)} for sec in sections]
     summary = summary_rows(sections)
     checked = results.build(results.Results, {"header": header, "summary": summary,
-                                              "experiments": sections})
+                                              "experiments": sections,
+                                              "schema": results.SCHEMA_FILE,
+                                              "schema_version": results.SCHEMA_VERSION})
     io.write_json(out_dir / "results.json", results.to_json(checked))
+    io.write_json(out_dir / results.SCHEMA_FILE, results.schema())
     colorbar_png(out_dir)
     io.write_text(out_dir / "findings.md", findings_markdown(summary, header, sections))
     copy_assets(out_dir)
     layout = page.Page(finding)
-    scripts = [im["data"] for sec in sections for g in sec["groups"]
-               for im in g.get("images", []) if "data" in im]
-    text = layout.render(sections, header, summary, scripts)
+    text = layout.render(sections, header, summary)
     for rel, table in layout.csv.items():
         io.write_text(out_dir / rel, table)
     io.write_text(out_dir / "report.html", text)

@@ -24,6 +24,10 @@ from mi_local.study.shape import ShapeError, absent, build, schema_of, to_json
 __all__ = ["ShapeError", "build", "schema", "to_json"]
 
 SCHEMA_ID = "mi_local/study/results.schema.json"
+#: results.json's shape version, written into it; raise it with any change of a key
+SCHEMA_VERSION = 2
+#: the schema's file in a report folder, beside results.json
+SCHEMA_FILE = "results.schema.json"
 MAPPINGS = Literal["walter", "brdf_fit", "brdf_image", "image_fit"]
 
 
@@ -409,6 +413,10 @@ class PairImages:
     ref: str
     err: str
     equal_time: EqualTimeImage
+    exr: dict[str, str] | None = absent()
+    """the converged images as half-float EXR: emp, ref -> path"""
+    flip_quartiles: list[float] | None = absent()
+    """the per-pixel FLIP map's first quartile, median, third quartile and maximum"""
 
 
 @dataclass
@@ -577,6 +585,10 @@ class Results:
     header: Header
     summary: list[SummaryRow]
     experiments: list[ExperimentResult]
+    schema: str | None = absent()
+    """its JSON Schema, a file beside it (mi-local report --schema prints the same)"""
+    schema_version: int | None = absent()
+    """the shape's version (SCHEMA_VERSION): raised when a key changes"""
 
 
 def schema() -> dict:
