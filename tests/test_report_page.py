@@ -9,50 +9,26 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import os
+import re
 import shutil
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from browser import chrome, show
+from browser import pixels as _pixels
 
 from mi_local import cli, metrics
+from mi_local import io as mio
 from mi_local.study import viewer
 
-CHROMIUM, DRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
-INSTALL = "sudo apt-get install chromium chromium-driver (and pip install selenium)"
-
-
-def _browser_missing() -> str | None:
-    try:
-        import selenium  # noqa: F401
-    except ImportError:
-        return "selenium is not installed"
-    for path in (CHROMIUM, DRIVER):
-        if not (os.path.isfile(path) and os.access(path, os.X_OK)):
-            return f"{path} not found"
-    return None
 
 
 @pytest.fixture(scope="module")
 def browser():
-    missing = _browser_missing()
-    if missing:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"CI=true but {missing}: {INSTALL}")
-        pytest.skip(f"{missing}; to run the browser tests: {INSTALL}")
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM  # the system browser; Selenium Manager is never asked
-    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
-                "--window-size=1400,1000", "--force-device-scale-factor=1"):
-        opts.add_argument(arg)
-    opts.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
-    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
+    driver = chrome()
     yield driver
     driver.quit()
 
@@ -81,41 +57,44 @@ def page(tmp_path_factory):
     images = [im for e in results["experiments"] for g in e["groups"] for im in g["images"]]
     target = next(im for im in images if im["key"].startswith("glossy_refraction"))
     emp, ref = _synthetic(target["shape"])
-    viewer.write_data(out, target["key"], {"converged": (emp, ref), "equal_time": (ref, emp)},
-                      {"emp": "synthetic A", "ref": "synthetic B"})
+    viewer.write_data(out, target["key"], [
+        viewer.image_set("converged", "converged", [("synthetic A", emp, ""),
+                                                    ("synthetic B", ref, "")], 1),
+        viewer.image_set("equal_time", "equal time", [("synthetic B", ref, ""),
+                                                      ("synthetic A", emp, ""),
+                                                      ("synthetic A again", emp, "")], 2)])
     return out, results, target["key"], emp, ref
-
-
-def _pixels(driver, el) -> str:
-    return driver.execute_script("return arguments[0].toDataURL('image/png')", el)
 
 
 def _viewer(driver, key):
     from selenium.webdriver.common.by import By
 
     el = driver.find_element(By.CSS_SELECTOR, f"[data-key='{key}']")
-    driver.execute_script("arguments[0].closest('details').open = true;"
-                          "arguments[0].scrollIntoView({block: 'center'});", el)
-    time.sleep(0.2)
+    show(driver, el)
     return el, el.find_elements(By.CSS_SELECTOR, "canvas.panel-canvas")
 
 
-def _open(driver, out: Path) -> None:
+def _open(driver, out: Path, size=(1400, 1000)) -> None:
+    driver.set_window_size(*size)
     driver.get((out / "report.html").resolve().as_uri())
-    deadline = time.time() + 60
-    while time.time() < deadline:
-        left = driver.execute_script(
-            "return [...document.querySelectorAll('[data-viewer]')]"
-            ".filter(v => !v.dataset.ready && !v.dataset.error).length")
-        if left == 0:
-            return
-        time.sleep(0.2)
-    raise AssertionError("viewers did not finish starting within 60 s")
+
+
+def _start_all(driver) -> None:
+    from selenium.webdriver.common.by import By
+
+    for el in driver.find_elements(By.CSS_SELECTOR, "[data-viewer]"):
+        show(driver, el)
 
 
 def test_every_viewer_starts_without_errors_or_requests(browser, page):
     out, results, *_ = page
     _open(browser, out)
+    # nothing is decoded at load: a viewer starts when first shown
+    waiting = browser.execute_script(
+        "return [...document.querySelectorAll('[data-viewer]')].map(v => [v.dataset.state,"
+        "!!(window.MI_VIEWER_DATA || {})[v.dataset.key]])")
+    assert waiting and all(w == ["waiting", False] for w in waiting[1:]), waiting
+    _start_all(browser)
     viewers = browser.execute_script(
         "return [...document.querySelectorAll('[data-viewer]')].map(v => ["
         "v.dataset.key, v.dataset.ready || '', v.dataset.error || '', v.tabIndex,"
@@ -124,9 +103,10 @@ def test_every_viewer_starts_without_errors_or_requests(browser, page):
         "!!v.querySelector('input[type=range][data-exposure]')])")
     expected = [im["key"] for e in results["experiments"] for g in e["groups"]
                 for im in g["images"]]
-    assert [v[0] for v in viewers] == expected and len(expected) >= 2
+    pairs = [v for v in viewers if not v[0].endswith(".all")]
+    assert [v[0] for v in pairs] == expected and len(expected) >= 2
     names = [p["name"] for e in results["experiments"] for g in e["groups"] for p in g["pairs"]]
-    assert [v[4] for v in viewers] == names  # data-viewer: the pair's name (the contract)
+    assert [v[4] for v in pairs] == names  # data-viewer: the pair's name (the contract)
     for key, ready, error, tabindex, _, canvases, exposure in viewers:
         assert ready == "1" and not error, (key, error)
         assert tabindex >= 0 and canvases >= 3 and exposure, key
@@ -166,11 +146,13 @@ def test_flip_exposure_zoom_and_readout(browser, page):
         shown = {r: [float(v) for v in ro.find_element(
             By.CSS_SELECTOR, f"[data-value='{r}']").text.split()] for r in ("emp", "ref")}
         for role, image in (("emp", emp), ("ref", ref)):
-            np.testing.assert_allclose(shown[role], image[y, x].astype(np.float16), rtol=2e-4,
-                                       atol=1e-7, err_msg=role)
+            np.testing.assert_allclose(shown[role], image[y, x].astype(np.float16), rtol=5e-3,
+                                       atol=1e-7, err_msg=role)  # 3 significant digits
+            assert all(len(re.sub(r"e.*|[-.]|^0+", "", v)) <= 3 for v in ro.find_element(
+                By.CSS_SELECTOR, f"[data-value='{role}']").text.split()), role
         relmse = np.mean((emp[y, x] - ref[y, x]) ** 2 / (ref[y, x] + 0.01) ** 2)
         shown_err = float(ro.find_element(By.CSS_SELECTOR, "[data-value='err']").text)
-        assert shown_err == pytest.approx(relmse, rel=5e-3)
+        assert shown_err == pytest.approx(relmse, rel=5e-3, abs=1e-6)
 
     # f flips A and B while the viewer has focus
     before = [_pixels(browser, c) for c in canvases]
@@ -184,7 +166,7 @@ def test_flip_exposure_zoom_and_readout(browser, page):
     assert _pixels(browser, a) == before[0]
     # hovering B's button shows B in panel A until the pointer leaves it
     ActionChains(browser).move_to_element(el.find_element(
-        By.CSS_SELECTOR, "[data-show='ref']")).perform()
+        By.CSS_SELECTOR, "[data-show='1']")).perform()
     assert a.get_attribute("data-role") == "ref" and _pixels(browser, a) == before[1]
     ActionChains(browser).move_to_element(el.find_element(By.CSS_SELECTOR, ".vname")).perform()
     assert a.get_attribute("data-role") == "emp" and _pixels(browser, a) == before[0]
@@ -226,7 +208,14 @@ def test_flip_exposure_zoom_and_readout(browser, page):
     ro = el.find_element(By.CSS_SELECTOR, ".readout")
     x, y = int(ro.get_attribute("data-x")), int(ro.get_attribute("data-y"))
     shown = [float(v) for v in ro.find_element(By.CSS_SELECTOR, "[data-value='emp']").text.split()]
-    np.testing.assert_allclose(shown, ref[y, x].astype(np.float16), rtol=2e-4, atol=1e-7)
+    np.testing.assert_allclose(shown, ref[y, x].astype(np.float16), rtol=5e-3, atol=1e-7)
+    # number keys choose the image of the set shown in A; the error compares it with image 3
+    roles = []
+    for k in "213":
+        ActionChains(browser).send_keys(k).perform()
+        roles.append((a.get_attribute("data-image"), a.get_attribute("data-role")))
+    assert roles == [("1", "emp"), ("0", "emp"), ("2", "ref")]
+    assert "against 3" in el.find_elements(By.CSS_SELECTOR, ".panel-title")[2].text
 
     ARTIFACTS.mkdir(exist_ok=True)
     shot = ARTIFACTS / "report_page_viewer.png"
@@ -361,12 +350,130 @@ def test_viewer_data_round_trips_to_half_precision(tmp_path):
     want = np.where(np.isfinite(image), np.clip(image, -65504, 65504), image)
     np.testing.assert_array_equal(back, want.astype(np.float16).astype(np.float32))
     finite = image[1:]
-    rel = viewer.write_data(tmp_path, "k", {"converged": (finite, finite * 0.5)},
-                            {"emp": "a", "ref": "b"})
+    rel = viewer.write_data(tmp_path, "k", [viewer.image_set(
+        "converged", "converged", [("a", finite, ""), ("b", finite * 0.5, ""),
+                                   ("c", ["other", 0, 1], "")], 1)])
     data = viewer.read_data(tmp_path / rel)
-    assert set(data["sets"]["converged"]) == {"emp", "ref", "flip"}
-    np.testing.assert_array_equal(viewer.decode(data["sets"]["converged"]["ref"]),
+    assert data["format"] == viewer.FORMAT
+    (only,) = data["sets"]
+    assert only["ref"] == 1 and [im["label"] for im in only["images"]] == ["a", "b", "c"]
+    assert only["images"][2] == {"label": "c", "note": "", "from": ["other", 0, 1]}
+    np.testing.assert_array_equal(viewer.decode(only["images"][1]["data"]),
                                   (finite * 0.5).astype(np.float16).astype(np.float32))
     _, fmap = metrics.flip(finite, finite * 0.5)
-    np.testing.assert_array_equal(viewer.decode(data["sets"]["converged"]["flip"]),
+    assert set(only["flip"]) == {"0"}  # each own image but the reference, against it
+    np.testing.assert_array_equal(viewer.decode(only["flip"]["0"]),
                                   fmap.astype(np.float16).astype(np.float32))
+
+
+def test_a_group_of_strategies_is_one_viewer_of_all_its_images():
+    def im(emp, ref, k):
+        return {"empirical": emp, "reference": ref, "key": f"k{k}", "head": f"h{k}"}
+
+    same = [im("lobe", "lobe", 0), im("cosine", "lobe", 1), im("light", "lobe", 2),
+            im("bsdf", "lobe", 3)]
+    (s,) = viewer.group_set(same)
+    # the pair of the reference with itself is left out; the reference comes once, last
+    assert [i["label"] for i in s["images"]] == ["cosine", "light", "bsdf", "lobe"]
+    assert s["ref"] == 3 and s["images"][3]["from"] == ["k1", 0, 1]
+    assert s["flip"] == {"0": {"from": ["k1", 0, "0"]}, "1": {"from": ["k2", 0, "0"]},
+                         "2": {"from": ["k3", 0, "0"]}}
+    assert viewer.group_set(same[:3]) is None  # two pairs left: their own viewers suffice
+    sweep = [im("phong", f"ggx {k}", k) for k in range(3)]
+    (s,) = viewer.group_set(sweep)
+    assert len(s["images"]) == 3 and s["ref"] == 0 and "flip" not in s
+
+
+def test_no_sideways_scroll_at_390_px(browser, page):
+    out = page[0]
+    _open(browser, out, size=(390, 844))
+    try:
+        browser.execute_script("document.querySelectorAll('details').forEach(d => d.open = true)")
+        _start_all(browser)
+        width = browser.execute_script(
+            "return [document.documentElement.scrollWidth, document.documentElement.clientWidth]")
+        assert width[0] <= width[1], width
+        # the summary is cards: its finding column is on screen, not scrolled away
+        cells = browser.execute_script(
+            "return [...document.querySelectorAll('table.cards td')].map(td => "
+            "td.getBoundingClientRect().right)")
+        assert cells and max(cells) <= width[1], max(cells)
+    finally:
+        browser.set_window_size(1400, 1000)
+
+
+def test_the_wheel_over_an_unfocused_viewer_scrolls_the_page(browser, page):
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.actions.wheel_input import ScrollOrigin
+    from selenium.webdriver.common.by import By
+
+    out, _, key, *_ = page
+    _open(browser, out)
+    el, (a, *_) = _viewer(browser, key)
+    browser.execute_script("document.activeElement.blur(); window.scrollBy(0, -50)")
+    y0 = browser.execute_script("return window.scrollY")
+    ActionChains(browser).scroll_from_origin(ScrollOrigin.from_element(a), 0, 200).perform()
+    time.sleep(0.3)
+    assert browser.execute_script("return window.scrollY") > y0 + 100
+    assert a.get_attribute("data-zoom") == "1.0000"
+    # clicked, it zooms with the wheel instead
+    ActionChains(browser).click(el.find_element(By.CSS_SELECTOR, ".vname")).perform()
+    browser.execute_script("arguments[0].scrollIntoView({block: 'center'})", a)
+    y1 = browser.execute_script("return window.scrollY")
+    ActionChains(browser).scroll_from_origin(ScrollOrigin.from_element(a), 0, -300).perform()
+    time.sleep(0.3)
+    assert float(a.get_attribute("data-zoom")) > 1.3
+    assert abs(browser.execute_script("return window.scrollY") - y1) < 2
+
+
+def test_every_viewer_links_its_converged_images_as_exr(page):
+    from html.parser import HTMLParser
+
+    out, results, *_ = page
+    links: dict[str, list[str]] = {}
+
+    class Viewers(HTMLParser):
+        key = None
+
+        def handle_starttag(self, tag, attrs):
+            a = dict(attrs)
+            if "data-viewer" in a:
+                self.key = a["data-key"]
+                links[self.key] = []
+            elif tag == "a" and self.key and a.get("href", "").endswith(".exr"):
+                links[self.key].append(a["href"])
+
+    Viewers().feed((out / "report.html").read_text())
+    images = {im["key"]: im for e in results["experiments"] for g in e["groups"]
+              for im in g["images"]}
+    assert set(images) <= set(links)
+    for key, im in images.items():
+        assert sorted(links[key]) == sorted(im["exr"].values()), key
+        if key == page[2]:
+            continue  # its viewer data were replaced by synthetic images
+        converged = viewer.read_data(out / im["data"])["sets"][0]["images"]
+        for k, role in enumerate(("emp", "ref")):  # the viewer's own half floats, bit for bit
+            pixels, _ = mio.read_exr(out / im["exr"][role])
+            np.testing.assert_array_equal(pixels, viewer.decode(converged[k]["data"]))
+    # results.json names its schema, which lies beside it and validates it
+    import jsonschema
+
+    assert results["schema_version"] >= 2 and results["schema"] == "results.schema.json"
+    schema = json.loads((out / results["schema"]).read_text())
+    jsonschema.validate(results, schema)
+    assert f"href='{results['schema']}'" in (out / "report.html").read_text()
+
+
+def test_page_text_has_no_leaks(browser, page):
+    out, results, *_ = page
+    _open(browser, out)
+    browser.execute_script("document.querySelectorAll('details').forEach(d => d.open = true)")
+    text = browser.execute_script("return document.body.innerText")
+    assert "`" not in text and "{}" not in text
+    assert "params {" not in text and "refused clearly: is " not in text
+    # no time beyond the longest the ladders measured, times 10^4 (the findings' own bound)
+    longest = max(max(p["convergence"]["time_emp"][-1], p["convergence"]["time_ref"][-1])
+                  for e in results["experiments"] for g in e["groups"] for p in g["pairs"])
+    unit = {"us": 1e-6, "ms": 1e-3, "s": 1.0, "min": 60.0}
+    times = [float(v) * unit[u] for v, u in re.findall(r"(\d+(?:\.\d+)?) (us|ms|s|min)\b", text)]
+    assert times and max(times) <= longest * 1e4, (max(times), longest)

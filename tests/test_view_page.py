@@ -1,0 +1,136 @@
+"""``mi-local view`` and ``mi_local.compare``: the report's viewer for any images, as a
+standalone page and inline in a notebook (executed headlessly by nbclient), both opened
+in Debian's chromium (tests/browser.py)."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from pathlib import Path
+
+import mitsuba as mi
+import numpy as np
+import pytest
+from browser import chrome, flips_and_exposes, pixels
+
+import mi_local
+from mi_local import cli
+from mi_local import io as mio
+from mi_local.study import compare, viewer
+
+
+def _images(h: int = 24, w: int = 32) -> list[np.ndarray]:
+    y, x = np.mgrid[0:h, 0:w].astype(np.float32)
+    a = np.stack([0.02 * x, 0.03 * y, 0.4 + 0 * x], -1)
+    return [a, 1.3 * a + 0.02, a ** 2 + 0.1]
+
+
+@pytest.fixture(scope="module")
+def exrs(tmp_path_factory) -> list[Path]:
+    root = tmp_path_factory.mktemp("view")
+    paths = []
+    for name, im in zip(("a", "b", "c"), _images(), strict=True):
+        mio.write_exr(root / f"{name}.exr", im)
+        paths.append(root / f"{name}.exr")
+    return paths
+
+
+@pytest.fixture(scope="module")
+def browser():
+    driver = chrome()
+    yield driver
+    driver.quit()
+
+
+def _run(argv) -> tuple[int, str]:
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        rc = cli.main(argv)
+    return rc, err.getvalue()
+
+
+def test_view_refuses_a_missing_or_unreadable_file_in_one_line(exrs, tmp_path):
+    bad = tmp_path / "bad.exr"
+    bad.write_text("not an EXR")
+    for culprit in (tmp_path / "missing.exr", bad):
+        rc, err = _run(["view", str(exrs[0]), str(culprit), "--out", str(tmp_path / "v.html")])
+        assert rc == 2 and err.count("\n") == 1 and str(culprit) in err, err
+    rc, err = _run(["view", *map(str, exrs), "--names", "one", "two"])
+    assert rc == 2 and "2 --names for 3 images" in err
+    assert not (tmp_path / "v.html").exists()
+
+
+def test_view_page_holds_the_images_inline(exrs, tmp_path):
+    out = tmp_path / "v.html"
+    rc, _ = _run(["view", *map(str, exrs), "--names", "one", "two", "three", "--out", str(out)])
+    assert rc == 0
+    text = out.read_text()
+    assert "src=" not in text and "href=" not in text  # nothing beside it, nothing fetched
+    key = text.split("data-key='")[1].split("'")[0]
+    entry = json.loads(text.split(f'["{key}"] = ')[1].split(";\n")[0])
+    (only,) = entry["sets"]
+    assert [im["label"] for im in only["images"]] == ["one", "two", "three"] and only["ref"] == 2
+    for im, want in zip(only["images"], _images(), strict=True):
+        np.testing.assert_array_equal(viewer.decode(im["data"]),
+                                      want.astype(np.float16).astype(np.float32))
+    assert set(only["flip"]) == {"0", "1"}  # FLIP of each image against the reference
+
+
+def test_compare_accepts_tensors_bitmaps_arrays_and_paths(exrs):
+    a = _images()[0]
+    for image in (a, mi.TensorXf(a), mi.Bitmap(a), exrs[0], str(exrs[0])):
+        got = compare.as_image(image)
+        np.testing.assert_allclose(got, a, rtol=1e-6, err_msg=type(image).__name__)
+    c = mi_local.compare(a, exrs[1], names=["mine", "theirs"])
+    assert c.names == ["mine", "theirs"] and c.reference == 1
+    html = c._repr_html_()
+    assert "<script" in html and "src=" not in html and "data-viewer" in html
+    with pytest.raises(ValueError, match="differ in size"):
+        mi_local.compare(a, a[:5])
+
+
+def _check_viewer(driver, url: str) -> None:
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    driver.get(url)
+    (el,) = driver.find_elements(By.CSS_SELECTOR, "[data-viewer]")
+    flips_and_exposes(driver, el)
+    a = el.find_elements(By.CSS_SELECTOR, "canvas.panel-canvas")[0]
+    seen = []
+    for k in "213":  # number keys: the image in panel A
+        ActionChains(driver).send_keys(k).perform()
+        seen.append((a.get_attribute("data-image"), pixels(driver, a)))
+    assert [s[0] for s in seen] == ["1", "0", "2"] and len({s[1] for s in seen}) == 3
+    severe = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+    assert not severe, severe
+
+
+def test_view_page_flips_and_changes_exposure(browser, exrs, tmp_path):
+    out = tmp_path / "v.html"
+    assert _run(["view", *map(str, exrs), "--out", str(out)])[0] == 0
+    _check_viewer(browser, out.resolve().as_uri())
+
+
+NOTEBOOK_CELLS = [
+    "import numpy as np\nimport mi_local\nmi_local.register('llvm_ad_rgb')\nimport mitsuba as mi",
+    "y, x = np.mgrid[0:24, 0:32].astype(np.float32)\n"
+    "a = np.stack([0.02 * x, 0.03 * y, 0.4 + 0 * x], -1)\n"
+    "mi_local.compare(mi.TensorXf(a), mi.Bitmap(1.3 * a + 0.02), a ** 2 + 0.1,"
+    " names=['tensor', 'bitmap', 'array'])",
+]
+
+
+def test_compare_shows_inline_in_an_executed_notebook(browser, tmp_path):
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    pytest.importorskip("ipykernel")
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(c) for c in NOTEBOOK_CELLS])
+    nbclient.NotebookClient(nb, timeout=120, kernel_name="python3").execute()
+    (output,) = nb.cells[-1].outputs
+    html = output["data"]["text/html"]
+    assert "data-viewer" in html and "src=" not in html
+    page = tmp_path / "notebook_output.html"
+    page.write_text(f"<!DOCTYPE html><html><body>{html}</body></html>")
+    _check_viewer(browser, page.resolve().as_uri())
