@@ -74,8 +74,7 @@ def _viewer(driver, key):
     return el, el.find_elements(By.CSS_SELECTOR, "canvas.panel-canvas")
 
 
-def _open(driver, out: Path, size=(1400, 1000)) -> None:
-    driver.set_window_size(*size)
+def _open(driver, out: Path) -> None:
     driver.get((out / "report.html").resolve().as_uri())
 
 
@@ -386,8 +385,12 @@ def test_a_group_of_strategies_is_one_viewer_of_all_its_images():
 
 def test_no_sideways_scroll_at_390_px(browser, page):
     out = page[0]
-    _open(browser, out, size=(390, 844))
+    # a phone's viewport (a headless window is at least 500 px wide)
+    browser.execute_cdp_cmd("Emulation.setDeviceMetricsOverride", {
+        "width": 390, "height": 844, "deviceScaleFactor": 1, "mobile": False})
+    _open(browser, out)
     try:
+        assert browser.execute_script("return window.innerWidth") == 390
         browser.execute_script("document.querySelectorAll('details').forEach(d => d.open = true)")
         _start_all(browser)
         width = browser.execute_script(
@@ -399,7 +402,7 @@ def test_no_sideways_scroll_at_390_px(browser, page):
             "td.getBoundingClientRect().right)")
         assert cells and max(cells) <= width[1], max(cells)
     finally:
-        browser.set_window_size(1400, 1000)
+        browser.execute_cdp_cmd("Emulation.clearDeviceMetricsOverride", {})
 
 
 def test_the_wheel_over_an_unfocused_viewer_scrolls_the_page(browser, page):

@@ -221,6 +221,12 @@ def pair_images(fig_dir: Path, exp_name: str, group, shown: list) -> list[dict]:
     return images
 
 
+def _columns(n: int) -> int:
+    """Panels per row of a group's plot: at most 3 (4 as 2 x 2), so that the page shows it
+    near its own size (4 in a row, 1936 px, were shrunk to 1307 px, the legends to 5 px)."""
+    return 2 if n == 4 else min(n, 3)
+
+
 def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("png",)
                 ) -> list[dict]:
     """The group's convergence plot, from its section (``group``) alone."""
@@ -236,7 +242,7 @@ def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("p
                              color=colors[k], show_ref=False)
         ax.set_title(group["title"], fontsize=9)
     else:
-        cols = min(n, 4)
+        cols = _columns(n)
         rows = math.ceil(n / cols)
         fig, axs = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.5 * rows), squeeze=False)
         for k, pair in enumerate(pairs):
@@ -246,7 +252,7 @@ def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("p
         for k in range(n, rows * cols):
             axs[k // cols][k % cols].axis("off")
     path = fig_dir / f"{group['name']}_convergence.png"
-    rows_ = 1 if group["overlay"] else math.ceil(n / min(n, 4))
+    rows_ = 1 if group["overlay"] else math.ceil(n / _columns(n))
     width = fig.get_size_inches()[0]  # margins in inches: the log tick labels need ~0.7 in
     others = _save(fig, path, {"left": 0.75 / width, "right": 1 - 0.1 / width,
                                "bottom": 0.17 / rows_, "top": 1 - 0.08 / rows_, "wspace": 0.28,
@@ -330,7 +336,7 @@ def plot_albedo(ax, a: dict) -> None:
     ax.set_ylabel("directional albedo", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.grid(True, lw=0.3)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="best", framealpha=0.6)  # see-through: no curve hidden
 
 
 def mapping_figure(fig_dir: Path, mapping: dict, formats: Sequence[str] = ("png",)
@@ -402,7 +408,7 @@ def plot_convergence(ax, conv: dict, *, title: str = "", overlay_label: str | No
     ax.set_xlabel("render time [s] (compile excluded)")
     ax.set_ylabel("relMSE")
     ax.set_title(title, fontsize=8)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="best", framealpha=0.6)  # see-through: no curve hidden
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
     from matplotlib.ticker import NullFormatter
 

@@ -170,7 +170,8 @@ class Page:
                          "chosen image against the reference, in the chosen metric and channel. "
                          "Converged: both at the converged budget; equal time: each after about "
                          "the same render time (each side's own time in its label), from the first "
-                         "seed's progressive ladders. Exposure, curve and display act on the "
+                         "seed's progressive ladders. The tables call the setup A and its reference B. "
+                         "Exposure, curve and display act on the "
                          "float pixels; each viewer links its converged images as half-float "
                          "EXR.</p>")
         rows = []
@@ -188,8 +189,8 @@ class Page:
         numbers = [self.table(["pair", "relMSE (converged)", "squared bias [95%] verdict",
                                "noise floor", "FLIP", "MAPE",
                                "mean diff R,G,B ± s.e.", "slope (a) in spp", "slope (b) in time",
-                               "stops improving", "emp. to 1%", "phys. to 1%",
-                               "time ratio emp./phys. at equal spp [95%]", "timing"], rows,
+                               "stops improving", "A to 1%", "B to 1%",
+                               "time ratio A/B at equal spp [95%]", "timing"], rows,
                               f"{name}.pairs")]
         mapped = [p for p in g["pairs"] if "mapping" in p]
         if mapped:
@@ -207,18 +208,19 @@ class Page:
                      fmt_g(r["emp_spp"]),
                      f"{fmt_g(r['emp_relmse'])} &plusmn; {fmt_g(r['emp_relmse_noise'])}"
                      + (" *" if r["emp_extrapolated"] else ""), fmt_g(r["difference_95"]),
-                     r["winner"]] for r in c["equal_time"]]
+                     _sides(p, r["winner"])] for r in c["equal_time"]]
             params = (_params(p["params_empirical"]), _params(p["params_reference"]))
             det.append(f"<p><b>{html.escape(p['name'])}</b> ({html.escape(p['empirical'])} vs "
                        f"{html.escape(p['reference'])}"
                        + (f"; parameters {params[0]} / {params[1]}" if any(
                            p[k] for k in ("params_empirical", "params_reference")) else "")
                        + ")</p>")
-            det.append(self.table(["time budget", "phys. spp", "phys. relMSE ± noise",
-                                   "emp. spp", "emp. relMSE vs phys. ± noise", "95% half-width",
+            det.append(self.table(["time budget", "B spp", "B relMSE ± noise",
+                                   "A spp", "A relMSE vs B ± noise", "95% half-width",
                                    "winner"], rows, f"{name}.equal_time.{p['name']}"))
         parts.append("<details class='more'><summary>Equal-time tables</summary><p class='meta'>"
-                     "relMSE against the physical converged image; * extrapolated along the "
+                     "A: the pair's setup, B: its reference; relMSE against B's converged "
+                     "image; * extrapolated along the "
                      "fitted slope; ± each side's 95% half-width: Student's t on the seeds' "
                      "standard error of relMSE, with half the seeds' spread of time carried "
                      "along the curve; a winner only where the difference exceeds their "
@@ -449,10 +451,17 @@ def _sq(sq: dict) -> str:
     return f"{shown} [{fmt_g(sq['low'])}, {fmt_g(sq['high'])}] {html.escape(sq['verdict'])}"
 
 
+def _sides(p: dict, text: str) -> str:
+    """A verdict's "empirical" / "physical" as the pair's own labels (a sampling strategy
+    is neither), escaped."""
+    words = {"empirical": p["empirical"], "physical": p["reference"]}
+    return html.escape(re.sub(r"\b(empirical|physical)\b", lambda m: words[m[1]], text))
+
+
 def _speed(p: dict) -> str:
-    """Empirical / physical time at equal spp with its 95 % interval, or "tie"."""
+    """The setup's / the reference's time at equal spp with its 95 % interval, or "tie"."""
     r = p["speed_ratio"]
-    return f"{r['value']:.3f} [{r['low']:.3f}, {r['high']:.3f}] {html.escape(r['verdict'])}"
+    return f"{r['value']:.3f} [{r['low']:.3f}, {r['high']:.3f}] {_sides(p, r['verdict'])}"
 
 
 def _timing(c: dict) -> str:
