@@ -12,7 +12,7 @@ from pathlib import Path
 import mitsuba as mi
 import numpy as np
 import pytest
-from browser import chrome, flips_and_exposes, pixels
+from browser import chrome, flips_and_exposes, pixels, show
 
 import mi_local
 from mi_local import cli
@@ -134,3 +134,47 @@ def test_compare_shows_inline_in_an_executed_notebook(browser, tmp_path):
     page = tmp_path / "notebook_output.html"
     page.write_text(f"<!DOCTYPE html><html><body>{html}</body></html>")
     _check_viewer(browser, page.resolve().as_uri())
+
+
+def test_display_curves_metrics_statistics_and_an_uncapped_scale(browser, tmp_path):
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.select import Select
+
+    a = _images()[0]
+    far = 300.0 * a + 5.0  # relMSE in the 10^5: a scale capped at 10 would saturate it
+    out = mi_local.compare(far, a, names=["far", "near"]).save(tmp_path / "c.html")
+    browser.get(out.resolve().as_uri())
+    (el,) = browser.find_elements(By.CSS_SELECTOR, "[data-viewer]")
+    show(browser, el)
+    canvases = el.find_elements(By.CSS_SELECTOR, "canvas.panel-canvas")
+    scale = el.find_element(By.CSS_SELECTOR, "input[data-error-scale]")
+    relmse = ((far - a) ** 2 / (a + 0.01) ** 2).mean(-1)
+    assert float(scale.get_attribute("max")) > np.log10(relmse.max())
+    assert float(scale.get_attribute("value")) > 1  # its top follows the data, not a cap
+    base = [pixels(browser, c) for c in canvases]
+
+    def choose(what, value):
+        Select(el.find_element(By.CSS_SELECTOR, f"select[data-{what}]")).select_by_value(value)
+        return [pixels(browser, c) for c in canvases]
+
+    srgb = choose("curve", "srgb")  # the sRGB curve beside gamma (A, far above 1, is white)
+    assert srgb[1] != base[1] and srgb[2] == base[2]
+    assert el.find_element(By.CSS_SELECTOR, "input[data-gamma]").get_attribute("disabled")
+    choose("curve", "gamma")
+    for mode in ("false", "signed"):  # false colour and +/- of the images themselves
+        shown = choose("display", mode)
+        assert shown[0] != base[0] and shown[1] not in (base[1], srgb[1]), mode
+        assert shown[2] == base[2], mode
+    choose("display", "tone")
+    assert choose("metric", "relabs")[2] != base[2]  # relative |difference|
+    stats = el.find_element(By.CSS_SELECTOR, "[data-stats]").text
+    rel = np.abs(far - a) / (a + 0.01)
+    assert "region x 0-31, y 0-23" in stats and "median" in stats
+    shown_max = float(stats.split("error")[1].split("max ")[1].split()[0])
+    assert shown_max == pytest.approx(float(rel.mean(-1).max()), rel=5e-3)
+    # at high zoom the values are written inside the pixels
+    browser.execute_script("arguments[0].focus()", el)
+    assert canvases[0].get_attribute("data-values") == ""
+    ActionChains(browser).send_keys("+" * 10).perform()
+    assert [c.get_attribute("data-values") for c in canvases] == ["1", "1", "1"]

@@ -545,7 +545,8 @@
         ctx.fillRect(0, 0, w, h);
         const x0 = w / 2 - this.view.cx * img.w * s, y0 = h / 2 - this.view.cy * img.h * s;
         ctx.drawImage(src, x0, y0, img.w * s, img.h * s);
-        if (s / dpr >= TEXT_ZOOM) this.drawValues(ctx, index, x0, y0, s, w, h, dpr);
+        cv.dataset.values = s / dpr >= TEXT_ZOOM && this.drawValues(ctx, index, x0, y0, s, w, h, dpr)
+          ? "1" : "";
         if (index === "err" && this.noFlip) {
           ctx.fillStyle = "#fff"; ctx.font = (12 * dpr) + "px sans-serif";
           ctx.fillText("FLIP only against image " + (this.set.ref + 1), 8 * dpr, 20 * dpr);
@@ -570,7 +571,7 @@
       const img = this.images[0];
       const i0 = Math.max(0, Math.floor(-x0 / s)), i1 = Math.min(img.w, Math.ceil((w - x0) / s));
       const j0 = Math.max(0, Math.floor(-y0 / s)), j1 = Math.min(img.h, Math.ceil((h - y0) / s));
-      if ((i1 - i0) * (j1 - j0) > 600) return;
+      if ((i1 - i0) * (j1 - j0) > 600) return false;
       const src = index === "err" ? null : this.images[index];
       const lines = src && src.c > 1 ? 3 : 1, size = Math.min(14 * dpr, s / (lines + 2));
       ctx.font = size + "px ui-monospace, monospace";
@@ -587,6 +588,7 @@
           ctx.fillStyle = colours[k]; ctx.fillText(fmt(v), x, y);
         });
       }
+      return true;
     }
 
     drawLegend() {
