@@ -178,3 +178,22 @@ def test_display_curves_metrics_statistics_and_an_uncapped_scale(browser, tmp_pa
     assert canvases[0].get_attribute("data-values") == ""
     ActionChains(browser).send_keys("+" * 10).perform()
     assert [c.get_attribute("data-values") for c in canvases] == ["1", "1", "1"]
+
+
+def test_two_fingers_pinch_to_zoom(browser, tmp_path):
+    from selenium.webdriver.common.by import By
+
+    out = mi_local.compare(*_images(), names=["a", "b", "c"]).save(tmp_path / "p.html")
+    browser.get(out.resolve().as_uri())
+    (el,) = browser.find_elements(By.CSS_SELECTOR, "[data-viewer]")
+    show(browser, el)
+    cv = el.find_element(By.CSS_SELECTOR, "canvas.panel-canvas")
+    zoom = browser.execute_script("""
+        const cv = arguments[0], r = cv.getBoundingClientRect(), y = r.top + r.height / 2;
+        const at = (type, id, x) => cv.dispatchEvent(new PointerEvent(type, {pointerId: id,
+            pointerType: 'touch', clientX: x, clientY: y, bubbles: true, isPrimary: id === 1}));
+        const c = r.left + r.width / 2;
+        at('pointerdown', 1, c - 20); at('pointerdown', 2, c + 20);
+        at('pointermove', 2, c + 60);  // the fingers spread from 40 to 80 px apart
+        return Number(cv.dataset.zoom);""", cv)
+    assert zoom == pytest.approx(2.0, rel=0.02)

@@ -372,8 +372,10 @@ class Page:
                          f"<div class='a'>{answer}</div>"
                          f"<a class='go' href='#{anchor(sec['name'])}'>details, images and "
                          f"plots</a></div>")
+        groups = {(sec["name"], g["name"]): g for sec in sections for g in sec["groups"]}
         rows = [[f"<a href='#{anchor(r['experiment'])}'>{html.escape(r['experiment'])}</a>",
                  f"<a href='#{anchor(r['experiment'], r['group'])}'>{html.escape(r['title'])}</a>",
+                 _sq_span(groups.get((r["experiment"], r["group"]), {}).get("pairs", [])),
                  fmt_g(r["bias_min"]) if r["bias_min"] == r["bias_max"]
                  else f"{fmt_g(r['bias_min'])} - {fmt_g(r['bias_max'])}",
                  fmt_t(r["time_to_1pct"]), html.escape(r["finding"])] for r in summary]
@@ -417,9 +419,10 @@ class Page:
                "line and histogram give them for the region shown.</p></details>",
                self._toc(sections),
                "<details class='more' id='summary'><summary>Summary table (every comparison)"
-               "</summary>" + self.table(["experiment", "pair", "relMSE at convergence (noise included)",
+               "</summary>" + self.table(["experiment", "pair", "squared bias [95%] (over the pairs)",
+                                          "relMSE at convergence (noise included)",
                                           "time to 1% relMSE", "finding"], rows, "summary",
-                                         left={0, 1, 4}, cards=True) + "</details>"]
+                                         left={0, 1, 5}, cards=True) + "</details>"]
         out.extend(self.section(sec) for sec in sections)
         out.append(f"<script src='{COLORMAPS}'></script><script src='viewer.js'></script>")
         out.append("</body></html>")
@@ -456,6 +459,21 @@ def _sides(p: dict, text: str) -> str:
     is neither), escaped."""
     words = {"empirical": p["empirical"], "physical": p["reference"]}
     return html.escape(re.sub(r"\b(empirical|physical)\b", lambda m: words[m[1]], text))
+
+
+def _sq_span(pairs: list[dict]) -> str:
+    """A group's squared biases: the one pair's with its interval and verdict, else the
+    smallest and largest estimate and the union of their intervals."""
+    sqs = [p["bias_sq"] for p in pairs if p.get("bias_sq") and p["bias_sq"]["value"] is not None]
+    if len(sqs) <= 1:
+        return _sq(sqs[0]) if sqs else "-"
+    lo, hi = min(sqs, key=lambda q: q["value"]), max(sqs, key=lambda q: q["value"])
+    shown = [f"&le; 0 (estimate {fmt_g(q['value'])})" if q["value"] < 0 else fmt_g(q["value"])
+             for q in (lo, hi)]
+    lows = [q["low"] for q in sqs if q["low"] is not None]
+    highs = [q["high"] for q in sqs if q["high"] is not None]
+    return (f"{shown[0]} to {shown[1]} [{fmt_g(min(lows) if lows else None)}, "
+            f"{fmt_g(max(highs) if highs else None)}]")
 
 
 def _speed(p: dict) -> str:

@@ -65,7 +65,7 @@ def findings_markdown(summary: list[dict], header: dict, sections: list[dict] = 
               "(at the BRDF-space fit where the roughness is mapped), over the group's pairs; "
               "the finding gives the squared bias without the images' noise, its 95 % "
               "interval and the equivalence verdict.", "",
-             "| comparison | bias (relMSE) | finding |", "|---|---|---|"]
+             "| comparison | relMSE at convergence (noise included) | finding |", "|---|---|---|"]
     for row in summary:
         lo, hi = row["bias_min"], row["bias_max"]
         bias = _g(lo) if _g(lo) == _g(hi) else f"{_g(lo)} - {_g(hi)}"

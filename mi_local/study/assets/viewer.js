@@ -342,7 +342,7 @@
         pointers.set(ev.pointerId, { x: ev.clientX, y: ev.clientY });
         drag = { x: ev.clientX, y: ev.clientY, cx: this.view.cx, cy: this.view.cy,
           zoom: this.view.zoom, dist: pinchDistance(pointers) };
-        cv.setPointerCapture(ev.pointerId);
+        try { cv.setPointerCapture(ev.pointerId); } catch (err) { /* a pointer already gone */ }
       });
       const up = (ev) => { pointers.delete(ev.pointerId); drag = null; };
       cv.addEventListener("pointerup", up);
