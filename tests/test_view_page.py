@@ -197,3 +197,23 @@ def test_two_fingers_pinch_to_zoom(browser, tmp_path):
         at('pointermove', 2, c + 60);  // the fingers spread from 40 to 80 px apart
         return Number(cv.dataset.zoom);""", cv)
     assert zoom == pytest.approx(2.0, rel=0.02)
+
+
+def test_data_of_format_1_still_shows(browser, tmp_path):
+    """A report laid out again (--relayout) from an older run keeps that run's data/KEY.js,
+    whose format 1 was {labels, sets: {NAME: {emp, ref, flip}}}."""
+    from selenium.webdriver.common.by import By
+
+    a, b, _ = _images()
+    old = {"labels": {"emp": "old A", "ref": "old B"}, "sets": {"converged": {
+        "emp": viewer.encode(a), "ref": viewer.encode(b), "flip": viewer.encode(0 * a[..., 0])}}}
+    page = tmp_path / "old.html"
+    page.write_text("<!DOCTYPE html><html><body>"
+                    + viewer.viewer_html("k", "old pair", "old", "", a.shape)
+                    + f"<script>{viewer.script_text('k', old)}{viewer.colormaps_js()}</script>"
+                    f"<script>{compare._asset('viewer.js')}</script></body></html>")
+    browser.get(page.resolve().as_uri())
+    (el,) = browser.find_elements(By.CSS_SELECTOR, "[data-viewer]")
+    flips_and_exposes(browser, el)
+    tabs = [t.text for t in el.find_elements(By.CSS_SELECTOR, "[data-show]")]
+    assert tabs == ["1: old A", "2: old B"]

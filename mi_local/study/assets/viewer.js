@@ -81,6 +81,17 @@
     return LOADING.get(src);
   }
 
+  // format 1 (a report laid out again from an older run): {labels, sets: {NAME: {emp, ref,
+  // flip}}} as format 2's sets of two images, the second the reference
+  function upgrade(entry) {
+    if (!entry || Array.isArray(entry.sets)) return entry;
+    const l = entry.labels || {};
+    return { format: 2, sets: Object.entries(entry.sets).map(([name, s]) => ({
+      name: name, title: name.replace("_", " "), ref: 1, flip: s.flip ? { 0: s.flip } : undefined,
+      images: [{ label: l.emp || "A", note: "", data: s.emp },
+        { label: l.ref || "B", note: "", data: s.ref }] })) };
+  }
+
   function lut(name) {
     const maps = window.MI_COLORMAPS || {};
     if (!maps[name]) throw new Error("mi_local viewer: colour map " + name + " missing");
@@ -210,9 +221,8 @@
       if (this.starting) return this.starting;
       this.starting = (async () => {
         await Promise.all(this.sources.map(need));
-        const entry = data()[this.key];
+        const entry = upgrade(data()[this.key]);
         if (!entry) throw new Error("mi_local viewer: no data for " + this.key);
-        if (!Array.isArray(entry.sets)) throw new Error("mi_local viewer: data of an older format");
         this.entry = entry;
         if (this.setSel) {
           this.setSel.innerHTML = "";
