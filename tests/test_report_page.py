@@ -478,5 +478,16 @@ def test_page_text_has_no_leaks(browser, page):
     longest = max(max(p["convergence"]["time_emp"][-1], p["convergence"]["time_ref"][-1])
                   for e in results["experiments"] for g in e["groups"] for p in g["pairs"])
     unit = {"us": 1e-6, "ms": 1e-3, "s": 1.0, "min": 60.0}
-    times = [float(v) * unit[u] for v, u in re.findall(r"(\d+(?:\.\d+)?) (us|ms|s|min)\b", text)]
+    times = [float(v) * unit[u] for v, u in re.findall(
+        r"(\d+(?:\.\d+)?(?:e[+-]?\d+)?) (us|ms|s|min)\b", text)]
     assert times and max(times) <= longest * 1e4, (max(times), longest)
+
+
+def test_a_time_extrapolated_far_past_the_ladder_is_not_printed():
+    from mi_local.study import page as page_module
+    from mi_local.study.findings import FAR
+
+    assert page_module._to_target(0.5, [0.1, 0.2], True) == "500 ms (extrap.)"
+    far = page_module._to_target(FAR * 0.2 * 1.01, [0.1, 0.2], True)
+    assert far == f"not within {FAR:g}x the ladder's 200 ms"
+    assert page_module._to_target(None, [0.1]) == "never"

@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 from mi_local.study import viewer
 from mi_local.study.convergence import EQUIVALENCE_MARGIN
-from mi_local.study.findings import MAPPINGS, fmt_t
+from mi_local.study.findings import FAR, MAPPINGS, fmt_t
 from mi_local.study.results import SCHEMA_FILE
 
 #: the files of ``mi_local/study/assets`` a report folder gets
@@ -183,9 +183,9 @@ class Page:
                          _sq(p["bias_sq"]) if "bias_sq" in p else "-", fmt_g(c["noise_floor"]),
                          fmt_g(m.get("flip")), fmt_g(m["mape"]), md, fmt_g(c.get("slope_own_spp")),
                          fmt_g(c["slope_phys"]), fmt_t(c["time_stops_improving"]),
-                         fmt_t(c["time_to_target"]) + (" (extrap.)" if
-                                                       c["time_to_target_extrapolated"] else ""),
-                         fmt_t(c["time_to_target_ref"]), _speed(p), _timing(c)])
+                         _to_target(c["time_to_target"], c["time_emp"],
+                                    c["time_to_target_extrapolated"]),
+                         _to_target(c["time_to_target_ref"], c["time_ref"]), _speed(p), _timing(c)])
         numbers = [self.table(["pair", "relMSE (converged)", "squared bias [95%] verdict",
                                "noise floor", "FLIP", "MAPE",
                                "mean diff R,G,B ± s.e.", "slope (a) in spp", "slope (b) in time",
@@ -474,6 +474,15 @@ def _sq_span(pairs: list[dict]) -> str:
     highs = [q["high"] for q in sqs if q["high"] is not None]
     return (f"{shown[0]} to {shown[1]} [{fmt_g(min(lows) if lows else None)}, "
             f"{fmt_g(max(highs) if highs else None)}]")
+
+
+def _to_target(t, times: list, extrapolated: bool = False) -> str:
+    """A time to 1 % relMSE; one extrapolated beyond ``FAR`` x the ladder's longest render
+    (a slope that far says nothing) as not reached, as the findings say it."""
+    longest = max(times or [0.0])
+    if t is not None and t > FAR * longest:
+        return f"not within {FAR:g}x the ladder's {fmt_t(longest)}"
+    return fmt_t(t) + (" (extrap.)" if extrapolated and t is not None else "")
 
 
 def _speed(p: dict) -> str:
