@@ -217,3 +217,20 @@ def test_data_of_format_1_still_shows(browser, tmp_path):
     flips_and_exposes(browser, el)
     tabs = [t.text for t in el.find_elements(By.CSS_SELECTOR, "[data-show]")]
     assert tabs == ["1: old A", "2: old B"]
+
+
+def test_a_key_pressed_while_the_viewer_decodes_acts_once_it_has_drawn(browser, exrs,
+                                                                     tmp_path):
+    from selenium.webdriver.common.by import By
+
+    out = tmp_path / "below.html"  # far below the fold: not shown, so not started
+    out.write_text("<!DOCTYPE html><html><body><div style='height: 5000px'></div>"
+                   + mi_local.compare(*exrs).fragment() + "</body></html>")
+    browser.get(out.resolve().as_uri())
+    (el,) = browser.find_elements(By.CSS_SELECTOR, "[data-viewer]")
+    assert el.get_attribute("data-state") == "waiting"
+    browser.execute_script("arguments[0].focus({preventScroll: true}); arguments[0].dispatchEvent("
+                           "new KeyboardEvent('keydown', {key: '2', bubbles: true}))", el)
+    show(browser, el)
+    a = el.find_element(By.CSS_SELECTOR, "canvas.panel-canvas")
+    assert a.get_attribute("data-image") == "1"

@@ -260,9 +260,10 @@ def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("p
     seeds = f"at least {budget.seeds}" if budget else "several"
     ladder = budget.ladder_max if budget else max(pairs[0]["convergence"]["spp"])
     return [_entry(path, out_dir, others, (
-        f"relMSE against cumulative render time of progressive ladders, spp = 1 ... "
+        f"relMSE against cumulative render time of progressive ladders (A: each pair's "
+        f"setup, B: its reference), spp = 1 ... "
         f"{ladder} (compile time excluded), log-log; slopes by least squares on "
-        f"spp >= 4, of relMSE against spp for (a) and the physical curve (about -1), against "
+        f"spp >= 4, of relMSE against spp for (a) and B's own curve (about -1), against "
         f"time for (b); points: mean relMSE over the seeds ({seeds}) with standard "
         "errors (vertical bars) at the median time with its min-max spread (horizontal bars); "
         "grey dashed: 1% relMSE."))]
@@ -383,16 +384,16 @@ def plot_convergence(ax, conv: dict, *, title: str = "", overlay_label: str | No
 
     if overlay_label is None:
         bars(t_e, "time_emp_low", "time_emp_high", "relmse_own", "relmse_own_se", "o-",
-             label=f"(a) empirical vs own converged, slope {conv['slope_own_spp']:.2f} in spp")
+             label=f"(a) A vs its own converged, slope {conv['slope_own_spp']:.2f} in spp")
         bars(t_e, "time_emp_low", "time_emp_high", "relmse_phys", "relmse_phys_se", "s--",
-             label=f"(b) empirical vs physical, slope {conv['slope_phys']:.2f}")
+             label=f"(b) A vs B's converged, slope {conv['slope_phys']:.2f}")
     else:
         bars(t_e, "time_emp_low", "time_emp_high", "relmse_phys", "relmse_phys_se", "o-",
              color=color, label=f"{overlay_label}, slope {conv['slope_phys_spp']:.2f} in spp")
     if show_ref:
         bars(t_r, "time_ref_low", "time_ref_high", "relmse_ref", "relmse_ref_se", "^:",
              color="k" if overlay_label else None,
-             label=f"physical vs own converged, slope {conv['slope_ref_spp']:.2f} in spp")
+             label=f"B vs its own converged, slope {conv['slope_ref_spp']:.2f} in spp")
     ax.set_xscale("log")
     ax.set_yscale("log")
     bias = conv["bias"]

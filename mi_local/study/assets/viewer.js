@@ -249,6 +249,8 @@
       this.range = this.falseRange();
       this.autoScale = true;
       this.update();
+      for (const ev of this.pending || []) this.key_(ev);
+      this.pending = null;
     }
 
     // which image each panel shows: [A, B]
@@ -291,7 +293,14 @@
     }
 
     key_(ev) {
-      if (!this.images) return;
+      if (!this.images) { // still decoding (focus starts it): the key acts once it has drawn
+        if (ev.target.tagName === "SELECT" || ev.ctrlKey || ev.metaKey || ev.altKey) return;
+        (this.pending = this.pending || []).push({ key: ev.key, target: this.root,
+          preventDefault() {} });
+        ev.preventDefault();
+        this.start();
+        return;
+      }
       if (ev.target.tagName === "SELECT" || ev.ctrlKey || ev.metaKey || ev.altKey) return;
       const k = ev.key;
       if (k === "f" || k === "F") { this.flipped = !this.flipped; this.draw(); }
