@@ -79,6 +79,14 @@ def nonfinite_count(x) -> int:
 
 def flip(x, ref) -> tuple[float, np.ndarray]:
     """(mean HDR-FLIP, per-pixel FLIP map) of linear images, via flip-evaluator."""
+    mean, fmap, _ = flip_with_settings(x, ref)
+    return mean, fmap
+
+
+def flip_with_settings(x, ref) -> tuple[float, np.ndarray, dict]:
+    """:func:`flip` and the settings HDR-FLIP used: ``ppd`` (pixels per degree of visual
+    angle), ``start_exposure`` and ``stop_exposure`` (stops, from the reference's range)
+    and ``exposures`` (how many tone-mapped pairs it compared); None for two black images."""
     flip_evaluator = _flip_evaluator()
     x, ref = _pair(x, ref)
     if x.ndim == 2:
@@ -86,18 +94,22 @@ def flip(x, ref) -> tuple[float, np.ndarray]:
     x = np.ascontiguousarray(np.clip(np.nan_to_num(x[..., :3]), 0, None), dtype=np.float32)
     ref = np.ascontiguousarray(np.clip(np.nan_to_num(ref[..., :3]), 0, None), dtype=np.float32)
     if not ref.any() and not x.any():  # FLIP's exposure search fails on two black images
-        return 0.0, np.zeros(x.shape[:2], np.float32)
+        return 0.0, np.zeros(x.shape[:2], np.float32), {
+            "ppd": None, "start_exposure": None, "stop_exposure": None, "exposures": None}
     key = _flip_key(x, ref)
     hit = _FLIPS.get(key)
     if hit is None:
-        fmap, mean, _ = flip_evaluator.evaluate(ref, x, "HDR", applyMagma=False)
-        hit = float(mean), np.asarray(fmap, dtype=np.float32).reshape(x.shape[:2])
+        fmap, mean, used = flip_evaluator.evaluate(ref, x, "HDR", applyMagma=False)
+        settings = {"ppd": float(used["ppd"]), "start_exposure": float(used["startExposure"]),
+                    "stop_exposure": float(used["stopExposure"]),
+                    "exposures": int(used["numExposures"])}
+        hit = float(mean), np.asarray(fmap, dtype=np.float32).reshape(x.shape[:2]), settings
         _FLIPS[key] = hit
         while len(_FLIPS) > FLIP_MEMO:
             _FLIPS.popitem(last=False)
     else:
         _FLIPS.move_to_end(key)
-    return hit[0], hit[1].copy()
+    return hit[0], hit[1].copy(), dict(hit[2])
 
 
 @functools.cache
@@ -125,7 +137,7 @@ def _flip_evaluator():
 #: (its metrics, then its viewer's per-pixel map), and HDR-FLIP is the costliest metric
 #: (a fifth of a second for a 64 x 64 image, mostly its filters)
 FLIP_MEMO = 64
-_FLIPS: OrderedDict[bytes, tuple[float, np.ndarray]] = OrderedDict()
+_FLIPS: OrderedDict[bytes, tuple[float, np.ndarray, dict]] = OrderedDict()
 
 
 def _flip_key(x: np.ndarray, ref: np.ndarray) -> bytes:

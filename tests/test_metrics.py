@@ -99,3 +99,16 @@ def test_flip_runs_its_openmp_on_one_thread():
     finally:
         gomp.omp_set_num_threads(1)
     assert one[1] == two[1] and np.array_equal(np.asarray(one[0]), np.asarray(two[0]))
+
+
+def test_flip_states_its_settings():
+    """The report states FLIP's pixels per degree and exposure range (issue 30): they are
+    what flip-evaluator used, memoized with the map."""
+    rng = np.random.default_rng(3)
+    a = rng.random((16, 16, 3)).astype(np.float32)
+    mean, fmap, settings = metrics.flip_with_settings(a * 2, a)
+    assert (mean, fmap.tolist()) == (metrics.flip(a * 2, a)[0], metrics.flip(a * 2, a)[1].tolist())
+    assert settings["ppd"] == pytest.approx(67.02, abs=0.01)  # 0.7 m from a 0.7 m 4K screen
+    assert settings["start_exposure"] < settings["stop_exposure"] and settings["exposures"] >= 2
+    black = np.zeros_like(a)
+    assert metrics.flip_with_settings(black, black)[2]["ppd"] is None

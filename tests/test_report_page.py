@@ -474,6 +474,13 @@ def test_page_text_has_no_leaks(browser, page):
     text = browser.execute_script("return document.body.innerText")
     assert "`" not in text and "{}" not in text
     assert "params {" not in text and "refused clearly: is " not in text
+    # FLIP's settings are stated: its pixels per degree and exposure range, per pair
+    settings = [im["flip_settings"] for e in results["experiments"] for g in e["groups"]
+                for im in g["images"] if im["flip_settings"]["ppd"]]
+    assert settings and all(f"{s['ppd']:.0f} px/degree, {s['exposures']} exposures from "
+                            f"{s['start_exposure']:+.2f} to {s['stop_exposure']:+.2f} stops"
+                            in text for s in settings)
+    assert "median" in text and "quartiles" in text
     # no time beyond the longest the ladders measured, times 10^4 (the findings' own bound)
     longest = max(max(p["convergence"]["time_emp"][-1], p["convergence"]["time_ref"][-1])
                   for e in results["experiments"] for g in e["groups"] for p in g["pairs"])

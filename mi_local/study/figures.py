@@ -205,11 +205,12 @@ def pair_images(fig_dir: Path, exp_name: str, group, shown: list) -> list[dict]:
                 (f"{ref_l}, converged", [key, 0, 1], "converged")], 2))
         data = viewer.write_data(out_dir, key, sets)
         m = numbers["metrics"]
+        _, fmap, settings = metrics.flip_with_settings(r["emp"], r["ref"])  # memoized
         entry = {"head": head, "empirical": emp_l, "reference": ref_l, "relmse": m["relmse"],
                  "flip": m.get("flip"), "pair": pair.name, "key": key, "data": data,
                  "shape": list(np.shape(r["emp"])), "exr": exr,
-                 "flip_quartiles": [float(q) for q in np.quantile(
-                     metrics.flip(r["emp"], r["ref"])[1], [0.25, 0.5, 0.75, 1.0])],
+                 "flip_quartiles": [float(q) for q in np.quantile(fmap, [0.25, 0.5, 0.75, 1.0])],
+                 "flip_settings": settings,
                  **{role: _rel(Path(f"{stem}_{role[:3]}.png"), out_dir)
                     for role in ("emp", "ref", "err")}}
         if r.get("emp_t") is not None:

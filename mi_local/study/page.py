@@ -120,6 +120,10 @@ class Page:
         if im.get("flip_quartiles"):
             q1, med, q3, top = im["flip_quartiles"]
             stats += f" (median {med:.3g}, quartiles {q1:.3g}-{q3:.3g}, max {top:.3g})"
+        fs = im.get("flip_settings") or {}
+        if fs.get("ppd"):
+            stats += (f" at {fs['ppd']:.0f} px/degree, {fs['exposures']} exposures from "
+                      f"{fs['start_exposure']:+.2f} to {fs['stop_exposure']:+.2f} stops")
         note = ""
         if et:
             note = (f"Equal time (the &ldquo;images&rdquo; menu or t): {emp} after "
@@ -146,6 +150,8 @@ class Page:
         against = html.escape(s["images"][s["ref"]]["label"])
         downloads = [(f"{im['empirical']} ({im['head']}) EXR", im["exr"]["emp"])
                      for im in g["images"] if im.get("exr")]
+        if len(s["images"]) > len(downloads) and g["images"][0].get("exr"):  # the reference
+            downloads.append((f"{against} EXR", g["images"][0]["exr"]["ref"]))
         key = viewer.group_key(sec["name"], g["name"])
         return viewer.viewer_html(
             key, f"{sec['name']}.{g['name']} (all)",
@@ -414,7 +420,8 @@ class Page:
                "page shows the 64-pixel images enlarged (about 6.6 times at 1440 px wide), so "
                "on the page an error looks larger than FLIP assumes. The exposures HDR-FLIP "
                "tone-maps at (ACES) run from a start to a stop exposure set by each "
-               "reference's own luminance range. Each viewer's header gives FLIP's mean, "
+               "reference's own luminance range, given in each viewer's header (results.json: "
+               "images[].flip_settings). Each viewer's header gives FLIP's mean, "
                "median, quartiles and maximum; with the error menu on FLIP, its statistics "
                "line and histogram give them for the region shown.</p></details>",
                self._toc(sections),

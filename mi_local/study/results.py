@@ -392,6 +392,20 @@ class Figure:
 
 
 @dataclass
+class FlipSettings:
+    """What HDR-FLIP assumed (mi_local.metrics.flip_with_settings); nulls for two black
+    images, which it does not compare."""
+
+    ppd: float | None
+    """pixels per degree of visual angle (flip-evaluator's default: 0.7 m from a 0.7 m wide
+    3840-pixel screen)"""
+    start_exposure: float | None
+    """stops; the range HDR-FLIP tone-maps at, from the reference's luminance"""
+    stop_exposure: float | None
+    exposures: int | None
+
+
+@dataclass
 class PairImages:
     """A pair's converged and equal-time images and its comparison viewer."""
 
@@ -417,6 +431,8 @@ class PairImages:
     """the converged images as half-float EXR: emp, ref -> path"""
     flip_quartiles: list[float] | None = absent()
     """the per-pixel FLIP map's first quartile, median, third quartile and maximum"""
+    flip_settings: FlipSettings | None = absent()
+    """the settings HDR-FLIP used for this pair"""
 
 
 @dataclass
