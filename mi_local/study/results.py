@@ -24,10 +24,8 @@ from mi_local.study.shape import ShapeError, absent, build, schema_of, to_json
 __all__ = ["ShapeError", "build", "schema", "to_json"]
 
 SCHEMA_ID = "mi_local/study/results.schema.json"
-#: results.json's shape version, written into it; raise it with any change of a key
-SCHEMA_VERSION = 2
-#: the schema's file in a report folder, beside results.json
-SCHEMA_FILE = "results.schema.json"
+SCHEMA_VERSION = 2  # written into results.json; raise it with any change of a key
+SCHEMA_FILE = "results.schema.json"  # the schema's copy in a report folder
 MAPPINGS = Literal["walter", "brdf_fit", "brdf_image", "image_fit"]
 
 
@@ -392,20 +390,6 @@ class Figure:
 
 
 @dataclass
-class FlipSettings:
-    """What HDR-FLIP assumed (mi_local.metrics.flip_with_settings); nulls for two black
-    images, which it does not compare."""
-
-    ppd: float | None
-    """pixels per degree of visual angle (flip-evaluator's default: 0.7 m from a 0.7 m wide
-    3840-pixel screen)"""
-    start_exposure: float | None
-    """stops; the range HDR-FLIP tone-maps at, from the reference's luminance"""
-    stop_exposure: float | None
-    exposures: int | None
-
-
-@dataclass
 class PairImages:
     """A pair's converged and equal-time images and its comparison viewer."""
 
@@ -430,9 +414,9 @@ class PairImages:
     exr: dict[str, str] | None = absent()
     """the converged images as half-float EXR: emp, ref -> path"""
     flip_quartiles: list[float] | None = absent()
-    """the per-pixel FLIP map's first quartile, median, third quartile and maximum"""
-    flip_settings: FlipSettings | None = absent()
-    """the settings HDR-FLIP used for this pair"""
+    """the FLIP map's first quartile, median, third quartile and maximum"""
+    flip_settings: dict[str, float | None] | None = absent()
+    """what HDR-FLIP used (mi_local.metrics.flip_with_settings): ppd, exposures in stops"""
 
 
 @dataclass
@@ -602,9 +586,8 @@ class Results:
     summary: list[SummaryRow]
     experiments: list[ExperimentResult]
     schema: str | None = absent()
-    """its JSON Schema, a file beside it (mi-local report --schema prints the same)"""
+    """its JSON Schema, a file beside it"""
     schema_version: int | None = absent()
-    """the shape's version (SCHEMA_VERSION): raised when a key changes"""
 
 
 def schema() -> dict:
