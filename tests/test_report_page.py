@@ -498,3 +498,52 @@ def test_a_time_extrapolated_far_past_the_ladder_is_not_printed():
     far = page_module._to_target(FAR * 0.2 * 1.01, [0.1, 0.2], True)
     assert far == f"not within {FAR:g}x the ladder's 200 ms"
     assert page_module._to_target(None, [0.1]) == "never"
+
+
+def test_page_pieces_say_what_they_hold():
+    """A negative squared-bias estimate is not printed as a plain value; a verdict names the
+    pair's own sides; no empty parameters; a table's reST markup is code, not backticks."""
+    from mi_local.study import page as page_module
+    from mi_local.study.findings import finding
+
+    sq = page_module._sq({"value": -0.0074, "low": -0.02, "high": 0.004, "verdict": "agrees"})
+    assert sq.startswith("&le; 0 (estimate -0.0074)") and "[-0.02, 0.004] agrees" in sq
+    pair = {"empirical": "lobe only", "reference": "lobe+MIS",
+            "speed_ratio": {"value": 0.5, "low": 0.4, "high": 0.6, "verdict": "empirical faster"}}
+    assert page_module._speed(pair).endswith("lobe only faster")
+    assert page_module._sides(pair, "physical") == "lobe+MIS"
+    assert page_module._params({}) == "none" and page_module._params({"exponent": 30.0}) == \
+        "exponent = 30"
+    sec = {"name": "s", "title": "S", "groups": [], "brdf": [], "compile_seconds": {},
+           "renders": 0, "wall_seconds": 1.0, "tables": [{
+               "name": "t", "title": "T", "note": "", "columns": ["case", "result"],
+               "cells": [["phong: `conductor`", "pass"]], "figures": []}]}
+    html = page_module.Page(finding).section(sec)
+    assert "<code>conductor</code>" in html and "`" not in html
+
+
+def test_the_equal_time_set_shows_each_sides_time_and_its_reference(browser, page):
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.select import Select
+
+    from mi_local.study.findings import fmt_t
+
+    out, results, synthetic, *_ = page
+    im = next(im for e in results["experiments"] for g in e["groups"] for im in g["images"]
+              if im["key"] != synthetic and im.get("equal_time"))
+    et = im["equal_time"]
+    _open(browser, out)
+    el, canvases = _viewer(browser, im["key"])
+    Select(el.find_element(By.CSS_SELECTOR, "select[data-set]")).select_by_value("equal_time")
+    time.sleep(0.2)
+    tabs = [t.text for t in el.find_elements(By.CSS_SELECTOR, "[data-show]")]
+    assert tabs == [f"1: {im['empirical']}, {fmt_t(et['emp_time'])}",
+                    f"2: {im['reference']}, {fmt_t(et['time'])}",
+                    f"3: {im['reference']}, converged"]
+    titles = [t.text for t in el.find_elements(By.CSS_SELECTOR, ".panel-title")]
+    assert titles[1].endswith("(reference)") and titles[2].endswith("of 1 against 3")
+    # the error panel's mean is the header's relMSE of the equal-time image
+    stats = el.find_element(By.CSS_SELECTOR, "[data-stats]").text
+    mean = float(stats.split("error")[1].split("mean ")[1].split()[0])
+    assert mean == pytest.approx(et["emp_relmse"], rel=0.02, abs=1e-4)
+    assert f"relMSE {et['emp_relmse']:.3g}" in el.find_element(By.CSS_SELECTOR, ".vnote").text
