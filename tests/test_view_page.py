@@ -234,3 +234,17 @@ def test_a_key_pressed_while_the_viewer_decodes_acts_once_it_has_drawn(browser, 
     show(browser, el)
     a = el.find_element(By.CSS_SELECTOR, "canvas.panel-canvas")
     assert a.get_attribute("data-image") == "1"
+
+
+def test_a_touch_screen_gets_touch_help(browser, tmp_path):
+    from selenium.webdriver.common.by import By
+
+    out = mi_local.compare(*_images()).save(tmp_path / "t.html")
+    shown = {}
+    for touch in (False, True):  # a touch screen: no hover, a coarse pointer
+        browser.execute_cdp_cmd("Emulation.setTouchEmulationEnabled", {"enabled": touch})
+        browser.get(out.resolve().as_uri())
+        shown[touch] = [el.is_displayed() for el in browser.find_elements(
+            By.CSS_SELECTOR, ".help-keys, .help-touch")]
+    browser.execute_cdp_cmd("Emulation.setTouchEmulationEnabled", {"enabled": False})
+    assert shown == {False: [True, False], True: [False, True]}

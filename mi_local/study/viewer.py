@@ -132,6 +132,11 @@ HELP = ("1-9 or the buttons (hover to see, click to keep): image &middot; f: fli
         "display &middot; m: error metric &middot; t: image set")
 
 
+HELP_TOUCH = ("tap a button: image &middot; drag: pan &middot; two fingers: pinch to zoom "
+              "&middot; double-tap: reset &middot; the menus: reference, images, curve, display, "
+              "channel, error")
+
+
 def viewer_html(key: str, name: str, head: str, stats: str, shape: Sequence[int],
                 downloads: Sequence[tuple[str, str]] = (), note: str = "",
                 sources: Sequence[str] = ()) -> str:
@@ -185,7 +190,8 @@ def viewer_html(key: str, name: str, head: str, stats: str, shape: Sequence[int]
         "<span><b>error</b> <span data-value='err'>-</span></span></div>"
         "<div class='stats'><canvas class='hist' width='240' height='40'></canvas>"
         "<div data-stats></div></div>"
-        f"<div class='help'>{HELP}" + (f" &middot; {links}" if links else "") + "</div></div>")
+        f"<div class='help'><span class='help-keys'>{HELP}</span><span class='help-touch'>"
+        f"{HELP_TOUCH}</span>" + (f" &middot; {links}" if links else "") + "</div></div>")
 
 
 def group_key(experiment: str, group: str) -> str:
