@@ -19,6 +19,7 @@ import numpy as np
 from mi_local import io, metrics
 from mi_local.study import brdf, viewer
 from mi_local.study.convergence import TARGET
+from mi_local.study.findings import fmt_t
 from mi_local.study.reduce import Measured
 from mi_local.study.spec import BUDGETS
 
@@ -199,7 +200,9 @@ def colorbar_png(out_dir: Path) -> str:
 
 def pair_images(fig_dir: Path, exp_name: str, group, shown: list) -> list[dict]:
     """Per pair: the viewer's float data (``data/KEY.js``: converged and equal-time
-    images, FLIP) and the converged PNGs with their relMSE map (downloads)."""
+    images, FLIP), the converged PNGs with their relMSE map and the converged images as
+    half-float EXR (downloads); a group of more than two pairs with one reference also gets
+    a viewer of all its images (:func:`viewer.group_set`), sharing the pairs' data."""
     out_dir = fig_dir.parent
     images = []
     for k, (pair, r) in enumerate(shown):
@@ -208,23 +211,47 @@ def pair_images(fig_dir: Path, exp_name: str, group, shown: list) -> list[dict]:
         io.write_png(f"{stem}_emp.png", r["emp"])
         io.write_png(f"{stem}_ref.png", r["ref"])
         error_png(Path(f"{stem}_err.png"), metrics.relmse_map(r["emp"], r["ref"]))
+        exr = {}
+        for role in ("emp", "ref"):  # half floats: what the viewer holds, at half the size
+            io.write_exr(f"{stem}_{role}.exr", r[role], {"mi_local": f"{pair.name}: {role}"},
+                         half=True)
+            exr[role] = _rel(Path(f"{stem}_{role}.exr"), out_dir)
         key = viewer.key_of(exp_name, group.name, pair.name)
-        sets = {"converged": (r["emp"], r["ref"])}
-        if r.get("emp_t") is not None:  # the two models after the same render time
-            sets["equal_time"] = (r["emp_t"], r["ref_t"])
-        data = viewer.write_data(out_dir, key, sets, {"emp": pair.empirical.label,
-                                                      "ref": pair.reference.label})
-        m = r["numbers"]["metrics"]
-        entry = {"head": head, "empirical": pair.empirical.label,
-                 "reference": pair.reference.label, "relmse": m["relmse"],
+        emp_l, ref_l = pair.empirical.label, pair.reference.label
+        sets = [viewer.image_set("converged", "converged", [(emp_l, r["emp"], "converged"),
+                                                            (ref_l, r["ref"], "converged")], 1)]
+        numbers = r["numbers"]
+        if r.get("emp_t") is not None:  # the two sides after the same render time
+            et = numbers["convergence"]["equal_time_image"]
+            sets.append(viewer.image_set("equal_time", "equal time", [
+                (f"{emp_l}, {fmt_t(et['emp_time'])}", r["emp_t"],
+                 f"{et['emp_spp']} spp in {fmt_t(et['emp_time'])}"),
+                (f"{ref_l}, {fmt_t(et['time'])}", r["ref_t"],
+                 f"{et['ref_spp']} spp in {fmt_t(et['time'])}"),
+                (f"{ref_l}, converged", [key, 0, 1], "converged")], 2))
+        data = viewer.write_data(out_dir, key, sets)
+        m = numbers["metrics"]
+        _, fmap, settings = metrics.flip_with_settings(r["emp"], r["ref"])  # memoized
+        entry = {"head": head, "empirical": emp_l, "reference": ref_l, "relmse": m["relmse"],
                  "flip": m.get("flip"), "pair": pair.name, "key": key, "data": data,
-                 "shape": list(np.shape(r["emp"])),
+                 "shape": list(np.shape(r["emp"])), "exr": exr,
+                 "flip_quartiles": [float(q) for q in np.quantile(fmap, [0.25, 0.5, 0.75, 1.0])],
+                 "flip_settings": settings,
                  **{role: _rel(Path(f"{stem}_{role[:3]}.png"), out_dir)
                     for role in ("emp", "ref", "err")}}
         if r.get("emp_t") is not None:
-            entry["equal_time"] = dict(r["numbers"]["convergence"]["equal_time_image"])
+            entry["equal_time"] = dict(numbers["convergence"]["equal_time_image"])
         images.append(entry)
+    together = viewer.group_set(images)
+    if together:
+        viewer.write_data(out_dir, viewer.group_key(exp_name, group.name), together)
     return images
+
+
+def _columns(n: int) -> int:
+    """Panels per row of a group's plot: at most 3 (4 as 2 x 2), so that the page shows it
+    near its own size (4 in a row, 1936 px, were shrunk to 1307 px, the legends to 5 px)."""
+    return 2 if n == 4 else min(n, 3)
 
 
 def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("png",)
@@ -242,7 +269,7 @@ def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("p
                              color=colors[k], show_ref=False)
         ax.set_title(group["title"], fontsize=9)
     else:
-        cols = min(n, 4)
+        cols = _columns(n)
         rows = math.ceil(n / cols)
         fig, axs = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.5 * rows), squeeze=False)
         for k, pair in enumerate(pairs):
@@ -252,7 +279,7 @@ def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("p
         for k in range(n, rows * cols):
             axs[k // cols][k % cols].axis("off")
     path = fig_dir / f"{group['name']}_convergence.png"
-    rows_ = 1 if group["overlay"] else math.ceil(n / min(n, 4))
+    rows_ = 1 if group["overlay"] else math.ceil(n / _columns(n))
     width = fig.get_size_inches()[0]  # margins in inches: the log tick labels need ~0.7 in
     others = _save(fig, path, {"left": 0.75 / width, "right": 1 - 0.1 / width,
                                "bottom": 0.17 / rows_, "top": 1 - 0.08 / rows_, "wspace": 0.28,
@@ -260,9 +287,10 @@ def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("p
     seeds = f"at least {budget.seeds}" if budget else "several"
     ladder = budget.ladder_max if budget else max(pairs[0]["convergence"]["spp"])
     return [_entry(path, out_dir, others, (
-        f"relMSE against cumulative render time of progressive ladders, spp = 1 ... "
+        f"relMSE against cumulative render time of progressive ladders (A: each pair's "
+        f"setup, B: its reference), spp = 1 ... "
         f"{ladder} (compile time excluded), log-log; slopes by least squares on "
-        f"spp >= 4, of relMSE against spp for (a) and the physical curve (about -1), against "
+        f"spp >= 4, of relMSE against spp for (a) and B's own curve (about -1), against "
         f"time for (b); points: mean relMSE over the seeds ({seeds}) with standard "
         "errors (vertical bars) at the median time with its min-max spread (horizontal bars); "
         "grey dashed: 1% relMSE."))]
@@ -336,7 +364,7 @@ def plot_albedo(ax, a: dict) -> None:
     ax.set_ylabel("directional albedo", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.grid(True, lw=0.3)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="best", framealpha=0.6)  # see-through: no curve hidden
 
 
 def mapping_figure(fig_dir: Path, mapping: dict, formats: Sequence[str] = ("png",)
@@ -383,16 +411,16 @@ def plot_convergence(ax, conv: dict, *, title: str = "", overlay_label: str | No
 
     if overlay_label is None:
         bars(t_e, "time_emp_low", "time_emp_high", "relmse_own", "relmse_own_se", "o-",
-             label=f"(a) empirical vs own converged, slope {conv['slope_own_spp']:.2f} in spp")
+             label=f"(a) A vs its own converged, slope {conv['slope_own_spp']:.2f} in spp")
         bars(t_e, "time_emp_low", "time_emp_high", "relmse_phys", "relmse_phys_se", "s--",
-             label=f"(b) empirical vs physical, slope {conv['slope_phys']:.2f}")
+             label=f"(b) A vs B's converged, slope {conv['slope_phys']:.2f}")
     else:
         bars(t_e, "time_emp_low", "time_emp_high", "relmse_phys", "relmse_phys_se", "o-",
              color=color, label=f"{overlay_label}, slope {conv['slope_phys_spp']:.2f} in spp")
     if show_ref:
         bars(t_r, "time_ref_low", "time_ref_high", "relmse_ref", "relmse_ref_se", "^:",
              color="k" if overlay_label else None,
-             label=f"physical vs own converged, slope {conv['slope_ref_spp']:.2f} in spp")
+             label=f"B vs its own converged, slope {conv['slope_ref_spp']:.2f} in spp")
     ax.set_xscale("log")
     ax.set_yscale("log")
     bias = conv["bias"]
@@ -408,7 +436,7 @@ def plot_convergence(ax, conv: dict, *, title: str = "", overlay_label: str | No
     ax.set_xlabel("render time [s] (compile excluded)")
     ax.set_ylabel("relMSE")
     ax.set_title(title, fontsize=8)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="best", framealpha=0.6)  # see-through: no curve hidden
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
     from matplotlib.ticker import NullFormatter
 

@@ -104,10 +104,30 @@ def traverse_keys(setup: Setup) -> tuple[tuple[str, str], ...]:
 
 def unit_key(renders: Callable, budget: Budget) -> str:
     """The cache key of a table's render unit (:attr:`mi_local.study.spec.Table.renders`):
-    the function, the budget, the variant and the library versions."""
+    the function, the sources beside its module (a table's code that changes renders
+    it again: a warm cache kept the stability table's old messages), the budget, the
+    variant and the library versions."""
     return make_key({"unit": f"{renders.__module__}.{renders.__qualname__}",
+                     "source": _source_hash(renders),
                      "budget": dataclasses.asdict(budget), "variant": variant(),
                      "versions": versions()})
+
+
+def _source_hash(fn: Callable) -> str:
+    """A hash of the Python files in the folder of ``fn``'s module ("" where it has none)."""
+    import inspect
+    from pathlib import Path
+
+    try:
+        path = inspect.getsourcefile(fn)
+    except TypeError:
+        return ""
+    if not path:
+        return ""
+    h = hashlib.blake2s(digest_size=8)
+    for f in sorted(Path(path).parent.glob("*.py")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,8 @@ __all__ = ["CacheInfo", "Cluster", "Header", "ShapeError", "Worker", "build", "s
            "to_json"]
 
 SCHEMA_ID = "mi_local/study/results.schema.json"
+SCHEMA_VERSION = 2  # written into results.json; raise it with any change of a key
+SCHEMA_FILE = "results.schema.json"  # the schema's copy in a report folder
 MAPPINGS = Literal["walter", "brdf_fit", "brdf_image", "image_fit"]
 
 
@@ -383,6 +385,12 @@ class PairImages:
     ref: str
     err: str
     equal_time: EqualTimeImage
+    exr: dict[str, str] | None = absent()
+    """the converged images as half-float EXR: emp, ref -> path"""
+    flip_quartiles: list[float] | None = absent()
+    """the FLIP map's first quartile, median, third quartile and maximum"""
+    flip_settings: dict[str, float | None] | None = absent()
+    """what HDR-FLIP used (mi_local.metrics.flip_with_settings): ppd, exposures in stops"""
 
 
 @dataclass
@@ -565,6 +573,9 @@ class Results:
     header: Header
     summary: list[SummaryRow]
     experiments: list[ExperimentResult]
+    schema: str | None = absent()
+    """its JSON Schema, a file beside it"""
+    schema_version: int | None = absent()
 
 
 def schema() -> dict:
