@@ -59,10 +59,6 @@ def check_attenuation(plugin: str, k) -> list[float]:
     return k
 
 
-def check_range(plugin: str, value: float) -> float:
-    return check_float(plugin, "range", value, minimum=0.0, strict=True, allow_inf=True)
-
-
 def point_components(value) -> list[float]:
     """The three Python floats of a point or vector, in every variant."""
     return [scalar(value[i]) for i in range(3)]

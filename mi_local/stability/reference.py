@@ -1,6 +1,6 @@
 """Float64 numpy references of the models, written from the formulas, not from the plugins.
 
-The formulas are the lecture's (``/work/shared/lecture-models.md``) in the
+The formulas are the lecture's (restated in the project's shared lecture-models.md) in the
 plugins' conventions: unit directions in the local frame (n = +z), ``eval``
 returns f(wi, wo) cos_o. The stability table compares the float32 plugins with
 these (:func:`eval_interval` widens a value to an interval where the problem
