@@ -76,6 +76,14 @@ def test_bad_flags(tmp_path):
         assert word in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
 
 
+def test_bad_seed_is_refused_naming_the_flag(tmp_path):
+    for value, word in (("-1", "outside"), ("abc", "not an integer"), ("2147483648", "outside")):
+        proc = run_cli("report", "--seed", value, "--out", str(tmp_path / "r"))
+        assert proc.returncode == 2, proc.stderr
+        assert "--seed" in proc.stderr and word in proc.stderr, proc.stderr
+        assert "Traceback" not in proc.stderr
+
+
 def test_debug_shows_traceback(tmp_path):
     path = _write(tmp_path, "bad.xml",
                   SPHERE.format('<bsdf type="phong"><float name="exponent" value="-1"/></bsdf>'))
