@@ -29,6 +29,13 @@ def to_numpy(v) -> np.ndarray:
     return a.T if a.ndim > 1 else a
 
 
+def to_numpy_all(*values) -> list[np.ndarray]:
+    """:func:`to_numpy` of each value, all evaluated first by one ``dr.eval`` (a kernel
+    per width, not one launch per conversion)."""
+    dr.eval(*values)
+    return [to_numpy(v) for v in values]
+
+
 def interaction(wi, n: int | None = None, *, t=None) -> mi.SurfaceInteraction3f:
     """A SurfaceInteraction3f with shading frame = world frame (n = +z), uv = (0.5, 0.5).
 

@@ -12,7 +12,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mi_local.local_frame import interaction, to_numpy, vector3f
+from mi_local.local_frame import interaction, to_numpy, to_numpy_all, vector3f
 from mi_local.stability import reference
 from mi_local.stability.cases import INF, NAN, Case
 from mi_local.stability.inputs import dir_from_cos, eta, load, samples, wi_set, wo_set
@@ -56,13 +56,10 @@ class _Tally:
         self.failures: list[str] = []
 
 
-def _eval_part(bsdf, case: Case, wi: np.ndarray, wos: np.ndarray, tally: _Tally) -> None:
-    """eval_pdf vs eval and pdf, vs the float64 reference interval, one-sidedness."""
-    ctx = mi.BSDFContext()
-    si, wo = interaction(np.broadcast_to(wi, wos.shape)), vector3f(wos)
-    value, pdf = bsdf.eval_pdf(ctx, si, wo)
-    ev, pd = to_numpy(bsdf.eval(ctx, si, wo)), to_numpy(bsdf.pdf(ctx, si, wo))
-    value, pdf = to_numpy(value), to_numpy(pdf)
+def _eval_part(case: Case, wi: np.ndarray, wos: np.ndarray, out: dict, tally: _Tally) -> None:
+    """eval_pdf vs eval and pdf, vs the float64 reference interval, one-sidedness (``out``:
+    this wi's slice of :func:`_evaluate`'s outputs)."""
+    value, pdf, ev, pd = out["value"], out["pdf"], out["eval"], out["pdf_alone"]
     tally.outputs += [value, pdf, ev, pd]
     if reference.has_eval(case.plugin) and np.all(np.isfinite(value)):
         lo, hi = reference.eval_interval(case.plugin, case.params,
@@ -84,13 +81,11 @@ def _eval_part(bsdf, case: Case, wi: np.ndarray, wos: np.ndarray, tally: _Tally)
                                             | (pdf[below] != 0)))
 
 
-def _sample_part(bsdf, case: Case, wi: np.ndarray, rng, tally: _Tally) -> None:
-    """sample: weight and pdf >= 0, unit directions, weight = eval / pdf, albedo bound."""
-    ctx = mi.BSDFContext()
-    n = max(case.n, 16)
-    u = samples(n, rng)
-    bs, weight = bsdf.sample(ctx, interaction(wi, n), mi.Float(u[0]), mi.Point2f(u[1], u[2]))
-    weight, bpdf, bwo = to_numpy(weight), to_numpy(bs.pdf), to_numpy(bs.wo)
+def _sample_part(case: Case, wi: np.ndarray, n: int, out: dict, delta: bool,
+                 tally: _Tally) -> None:
+    """sample: weight and pdf >= 0, unit directions, weight = eval / pdf, albedo bound
+    (``out``: this wi's slice of :func:`_evaluate`'s outputs)."""
+    weight, bpdf, bwo = out["weight"], out["sampled_pdf"], out["wo"]
     valid = bpdf > 0
     tally.outputs += [weight, bpdf, bwo[valid]]
     tally.negatives += int(np.count_nonzero(weight < 0) + np.count_nonzero(bpdf < 0))
@@ -98,9 +93,8 @@ def _sample_part(bsdf, case: Case, wi: np.ndarray, rng, tally: _Tally) -> None:
     if valid.any():
         tally.nonunit += int(np.count_nonzero(np.abs(np.linalg.norm(bwo[valid], axis=1) - 1)
                                               > TOL_UNIT))
-        if not _is_delta(bsdf):  # a delta BSDF has eval = pdf = 0
-            v2, p2 = bsdf.eval_pdf(ctx, interaction(wi, int(valid.sum())), vector3f(bwo[valid]))
-            v2, p2 = to_numpy(v2), to_numpy(p2)
+        if not delta:  # a delta BSDF has eval = pdf = 0
+            v2, p2 = out["value_at_wo"][valid], out["pdf_at_wo"][valid]
             ok = np.isfinite(v2).all(axis=-1) & np.isfinite(p2) & (p2 > 0)
             if ok.any():
                 w_ref = v2[ok] / p2[ok][:, None]
@@ -115,15 +109,56 @@ def _sample_part(bsdf, case: Case, wi: np.ndarray, rng, tally: _Tally) -> None:
         tally.failures.append(f"albedo {alb:.4g} +- {err:.2g} > {bound:.4g} at wi={wi.tolist()}")
 
 
+def _evaluate(bsdf, wis: np.ndarray, wos: list[np.ndarray], us: list[np.ndarray],
+              delta: bool) -> list[dict]:
+    """Every query of a row in one pass: each wi's exit directions and samples laid side
+    by side as one wide array, evaluated by one ``dr.eval`` (a kernel per width) and
+    read back once; returns each wi's slice. Lanes are independent, so a lane's value
+    is the one a query of its wi alone would give. The sampled directions are
+    evaluated (eval_pdf at bs.wo) in a second pass, at every lane; the checks keep the
+    valid ones."""
+    ctx = mi.BSDFContext()
+    wi_e = np.concatenate([np.broadcast_to(wi, wo.shape) for wi, wo in zip(wis, wos)])
+    si, wo = interaction(wi_e), vector3f(np.concatenate(wos))
+    value, pdf = bsdf.eval_pdf(ctx, si, wo)
+    ev, pd = bsdf.eval(ctx, si, wo), bsdf.pdf(ctx, si, wo)
+    u = np.concatenate(us, axis=1)
+    wi_s = np.concatenate([np.broadcast_to(wi, (uk.shape[1], 3)) for wi, uk in zip(wis, us)])
+    si_s = interaction(wi_s)
+    bs, weight = bsdf.sample(ctx, si_s, mi.Float(u[0]), mi.Point2f(u[1], u[2]))
+    first = {"value": value, "pdf": pdf, "eval": ev, "pdf_alone": pd, "weight": weight,
+             "sampled_pdf": bs.pdf, "wo": bs.wo}
+    dr.eval(*first.values())
+    outs = dict(zip(first, (to_numpy(v) for v in first.values()), strict=True))
+    if not delta:
+        v2, p2 = bsdf.eval_pdf(ctx, si_s, vector3f(outs["wo"]))
+        dr.eval(v2, p2)
+        outs["value_at_wo"], outs["pdf_at_wo"] = to_numpy(v2), to_numpy(p2)
+    sizes = {"eval": [len(w) for w in wos], "sample": [uk.shape[1] for uk in us]}
+    split = {}
+    for k, v in outs.items():
+        n = sizes["eval" if k in ("value", "pdf", "eval", "pdf_alone") else "sample"]
+        # one lane for many is a constant (a delta BSDF's eval is a literal 0), which
+        # a query of one wi gives as one lane too
+        split[k] = [v] * len(n) if len(v) == 1 < sum(n) else np.split(v, np.cumsum(n)[:-1])
+    return [{k: parts[i] for k, parts in split.items()} for i in range(len(wis))]
+
+
 def check_bsdf(case: Case) -> dict:
     """eval, pdf and sample finite and >= 0, one-sided, consistent, energy bounded."""
     bsdf = load(case)
     rng = np.random.default_rng(1)
     tally = _Tally()
-    for wi in wi_set(case.inputs.get("wi", "standard"), case):
-        wos = wo_set(case.inputs.get("wo", "sphere"), wi, case.n, case, rng)
-        _eval_part(bsdf, case, wi, wos, tally)
-        _sample_part(bsdf, case, wi, rng, tally)
+    n = max(case.n, 16)
+    wis = wi_set(case.inputs.get("wi", "standard"), case)
+    wos, us = [], []
+    for wi in wis:  # the random draws in the order of a row that queried wi after wi
+        wos.append(wo_set(case.inputs.get("wo", "sphere"), wi, case.n, case, rng))
+        us.append(samples(n, rng))
+    delta = _is_delta(bsdf)
+    for wi, wo, out in zip(wis, wos, _evaluate(bsdf, wis, wos, us, delta), strict=True):
+        _eval_part(case, wi, wo, out, tally)
+        _sample_part(case, wi, n, out, delta, tally)
     bad = count_nonfinite(*tally.outputs)
     failures = tally.failures + [f"{bad[0]} NaN/inf outputs"] * bool(bad[0])
     for count, what in ((tally.negatives, "negative outputs"),
@@ -138,7 +173,7 @@ def check_bsdf(case: Case) -> dict:
         failures.append(f"{tally.bad_ref} evals off the float64 reference "
                         f"(worst {tally.ref_err:.3g} of max)")
     ref_txt = "in ref." if tally.ref_err < 1e-12 else f"ref. +{tally.ref_err:.1e}"
-    cons = "delta (eval=pdf=0)" if _is_delta(bsdf) else \
+    cons = "delta (eval=pdf=0)" if delta else \
         f"{tally.consistency:.1e}, {ref_txt}"
     return row(case, worst=worst_finite(*tally.outputs), nonfinite=bad, consistency=cons,
                albedo=f"{tally.albedos[0]:.4f}", failures=failures)
@@ -162,8 +197,7 @@ def check_lobe_precision(case: Case) -> dict:
     wi = np.array([0.0, 0.0, 1.0])
     bs, weight = bsdf.sample(mi.BSDFContext(), interaction(wi, n), mi.Float(u[0]),
                              mi.Point2f(u[1], u[2]))
-    dr.eval(bs, weight)
-    wo, pdf = to_numpy(bs.wo), to_numpy(bs.pdf)
+    wo, pdf, w = to_numpy_all(bs.wo, bs.pdf, weight)
     valid = (pdf > 0) & np.isfinite(wo).all(axis=1)
     failures: list[str] = []
     model = reference.model_of(case.plugin)
@@ -195,7 +229,6 @@ def check_lobe_precision(case: Case) -> dict:
         failures.append(f"mean 1-cos {mean:.6g} vs exact {exact:.6g}: rel. error {err:.3g}")
     if valid.sum() < 0.9 * n and model != "glossydielectric":
         failures.append(f"only {int(valid.sum())} of {n} samples valid")
-    w = to_numpy(weight)
     bad = count_nonfinite(w, pdf)
     failures += [f"{bad[0]} NaN/inf outputs"] * bool(bad[0])
     return row(case, worst=worst_finite(w, pdf), nonfinite=bad,
@@ -218,8 +251,8 @@ def check_nan_direction(case: Case) -> dict:
     wo = np.array(BAD_DIRECTIONS + good + BAD_DIRECTIONS, dtype=np.float64)
     ctx = mi.BSDFContext()
     si, wo_v = interaction(wi), vector3f(wo)
-    outs = [to_numpy(bsdf.eval(ctx, si, wo_v)), to_numpy(bsdf.pdf(ctx, si, wo_v))]
-    outs += [to_numpy(o) for o in bsdf.eval_pdf(ctx, si, wo_v)]
+    outs = to_numpy_all(bsdf.eval(ctx, si, wo_v), bsdf.pdf(ctx, si, wo_v),
+                        *bsdf.eval_pdf(ctx, si, wo_v))
     bad = count_nonfinite(*outs)
     failures = finite_failures(bad)
     nonzero = sum(int(np.count_nonzero(o != 0)) for o in outs)

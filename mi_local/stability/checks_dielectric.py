@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 
+import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mi_local.local_frame import interaction, to_numpy
+from mi_local.local_frame import interaction, to_numpy_all
 from mi_local.stability import reference
 from mi_local.stability.cases import INF, TAUS, Case
 from mi_local.stability.inputs import CRITICAL_START, dir_from_cos, eta, load, wi_set
@@ -36,8 +37,8 @@ def check_interface(case: Case) -> dict:
     imp = mi.TransportMode.Importance
     bs_r, r = bsdf.sample(mi.BSDFContext(imp, mi.BSDFFlags.All, 0), si, u1, u2)
     bs_t, t = bsdf.sample(mi.BSDFContext(imp, mi.BSDFFlags.All, 1), si, u1, u2)
-    r, t = to_numpy(r)[:, 0], to_numpy(t)[:, 0]
-    wo_t, eta_t, wo_r = to_numpy(bs_t.wo), to_numpy(bs_t.eta), to_numpy(bs_r.wo)
+    r, t, wo_t, eta_t, wo_r = to_numpy_all(r, t, bs_t.wo, bs_t.eta, bs_r.wo)
+    r, t = r[:, 0], t[:, 0]
     outs = [r, t, wo_t, wo_r, eta_t]
     bad = count_nonfinite(*outs)
     failures = finite_failures(bad)
@@ -82,14 +83,19 @@ def check_interface(case: Case) -> dict:
 INSIDE_WI = np.array(dir_from_cos(-0.95))
 
 
-def _transmission(bsdf, d: np.ndarray, glossy: bool):
-    """(weight, pdf, eval) of the transmitted sample at :data:`INSIDE_WI`, per segment length d."""
+def _transmission(bsdfs, d: np.ndarray, glossy: bool) -> list:
+    """Per BSDF of ``bsdfs``: (weight, pdf, eval) of the transmitted sample at
+    :data:`INSIDE_WI`, per segment length d; all evaluated at once."""
     n = len(d)
     si = interaction(INSIDE_WI, n, t=d)
     ctx = mi.BSDFContext(mi.TransportMode.Radiance, mi.BSDFFlags.All, 1)
-    bs, w = bsdf.sample(ctx, si, mi.Float(np.full(n, 0.5, np.float32)), mi.Point2f(0.5, 0.5))
-    ev = to_numpy(bsdf.eval(mi.BSDFContext(), si, bs.wo))[:, 0] if glossy else None
-    return to_numpy(w)[:, 0], to_numpy(bs.pdf), ev
+    lazy = []
+    for bsdf in bsdfs:
+        bs, w = bsdf.sample(ctx, si, mi.Float(np.full(n, 0.5, np.float32)), mi.Point2f(0.5, 0.5))
+        lazy += [w, bs.pdf] + ([bsdf.eval(mi.BSDFContext(), si, bs.wo)] if glossy else [])
+    outs = iter(to_numpy_all(*lazy))
+    return [(next(outs)[:, 0], next(outs), next(outs)[:, 0] if glossy else None)
+            for _ in bsdfs]
 
 
 def check_absorption(case: Case) -> dict:
@@ -97,9 +103,8 @@ def check_absorption(case: Case) -> dict:
     glossy = case.plugin == "glossydielectric"
     sigma = float(case.params["sigma_a"])
     d = np.full(case.n, float(case.inputs["d"]))
-    w, pdf, ev = _transmission(load(case), d, glossy)
     clear = Case("clear", case.plugin, "", "", {**case.params, "sigma_a": 0.0})
-    w0, _, _ = _transmission(load(clear), d, glossy)
+    (w, pdf, ev), (w0, _, _) = _transmission([load(case), load(clear)], d, glossy)
     tau = 0.0 if (sigma == 0 or d[0] == 0) else float(np.float32(sigma)) * float(np.float32(d[0]))
     expected = math.exp(-tau)
     outs = [w, pdf] + ([ev] if ev is not None else [])
@@ -131,7 +136,7 @@ def check_monotone(case: Case) -> dict:
     taus = np.unique(np.concatenate([
         [0.0], np.logspace(-12, 6, case.n), np.float32(TAUS[:-1]),
         np.float32([87.3, 87.33655, 103.97, 104.0]), [INF]]).astype(np.float32))
-    w, pdf, ev = _transmission(load(case), taus.astype(np.float64), glossy)
+    (w, pdf, ev), = _transmission([load(case)], taus.astype(np.float64), glossy)
     outs = [w, pdf] + ([ev] if ev is not None else [])
     bad = count_nonfinite(*outs)
     failures = finite_failures(bad)
@@ -155,18 +160,20 @@ def _dispersion_outputs(bsdf, glossy: bool, wavelengths, n: int) -> list[np.ndar
     rng = np.random.default_rng(7)
     w = rng.normal(size=(n, 3))
     w /= np.linalg.norm(w, axis=1, keepdims=True)
-    outs = []
+    sampled, queries = [], []
     for mode in (mi.TransportMode.Radiance, mi.TransportMode.Importance):
         si = interaction(w, t=0.5)
         si.wavelengths = mi.Spectrum(*[float(x) for x in wavelengths])
         ctx = mi.BSDFContext(mode)
         u = rng.random((3, n)).astype(np.float32)
         bs, weight = bsdf.sample(ctx, si, mi.Float(u[0]), mi.Point2f(u[1], u[2]))
-        outs += [to_numpy(weight), to_numpy(bs.pdf), to_numpy(bs.wo), to_numpy(bs.eta)]
-        if glossy:
-            value, pdf = bsdf.eval_pdf(ctx, si, bs.wo)
-            outs += [to_numpy(value), to_numpy(pdf)]
-    return outs
+        sampled.append([weight, bs.pdf, bs.wo, bs.eta])
+        queries.append((ctx, si, bs.wo))
+    dr.eval(*(v for s in sampled for v in s))  # eval_pdf below reads the sampled wo
+    lazy = []
+    for outs, (ctx, si, wo) in zip(sampled, queries, strict=True):
+        lazy += outs + (list(bsdf.eval_pdf(ctx, si, wo)) if glossy else [])
+    return to_numpy_all(*lazy)
 
 
 def check_dispersion(case: Case) -> dict:

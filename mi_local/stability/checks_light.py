@@ -8,7 +8,7 @@ import mitsuba as mi
 import numpy as np
 
 from mi_local.attenuation import cone_cosines
-from mi_local.local_frame import interaction, to_numpy, vector3f
+from mi_local.local_frame import interaction, to_numpy_all, vector3f
 from mi_local.stability import reference
 from mi_local.stability.cases import INF, Case
 from mi_local.stability.inputs import f32, plugin_dict
@@ -92,9 +92,8 @@ def check_light(case: Case) -> dict:
     ev = light.eval_direction(it, ds)
     lam = mi.load_dict({"type": "lambert", "reflectance": 1.0})
     f = lam.eval(mi.BSDFContext(), it, it.to_local(ds.d))
-    product = to_numpy(value * f)[:, 0]
-    value, ev = to_numpy(value)[:, 0], to_numpy(ev)[:, 0]
-    d, dist = to_numpy(ds.d), to_numpy(ds.dist)
+    product, value, ev, d, dist = to_numpy_all(value * f, value, ev, ds.d, ds.dist)
+    product, value, ev = product[:, 0], value[:, 0], ev[:, 0]
     lo, hi, representable = light_interval(case, pts, pos)
     failures = []
     outs = [value, ev, d, dist, product]
