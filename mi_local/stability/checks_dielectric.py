@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 
 import drjit as dr
 import mitsuba as mi
@@ -176,25 +178,38 @@ def _dispersion_outputs(bsdf, glossy: bool, wavelengths, n: int) -> list[np.ndar
     return to_numpy_all(*lazy)
 
 
+@contextlib.contextmanager
+def spectral_variant() -> Iterator[None]:
+    """The spectral variant the dispersion rows run in, for as many rows as run inside;
+    the variant active before comes back after. A switch re-imports every plugin module
+    (about 0.3 s each way), so the table runs its dispersion rows in one."""
+    import mi_local
+
+    previous = mi.variant()
+    if previous == SPECTRAL_VARIANT:
+        yield
+        return
+    mi_local.register(SPECTRAL_VARIANT)
+    try:
+        yield
+    finally:
+        mi_local.register(previous)
+
+
 def check_dispersion(case: Case) -> dict:
     """A dispersive index at extreme wavelengths (a Sellmeier pole, the ends of the visible
     range) or below 1, in the spectral variant: every output finite, weights and pdfs >= 0,
     sampled directions unit."""
     import warnings
 
-    import mi_local
     from mi_local.params import MiLocalWarning
 
-    previous = mi.variant()
-    mi_local.register(SPECTRAL_VARIANT)
-    try:
+    with spectral_variant():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", MiLocalWarning)  # a pole in range warns at load
             bsdf = load(case)
         glossy = case.plugin == "glossydielectric"
         outs = _dispersion_outputs(bsdf, glossy, case.inputs["wavelengths"], case.n)
-    finally:
-        mi_local.register(previous)
     bad = count_nonfinite(*outs)
     failures = finite_failures(bad)
     if bsdf.m_dispersion is None:

@@ -26,9 +26,10 @@ def count_nonfinite(*arrays: np.ndarray) -> tuple[int, int]:
 
 def worst_finite(*arrays: np.ndarray) -> float:
     """The largest finite magnitude over the arrays (0 if there is none)."""
-    vals = [np.abs(a[np.isfinite(a)]) for a in arrays if np.size(a)]
-    vals = [v for v in vals if v.size]
-    return float(max(v.max() for v in vals)) if vals else 0.0
+    # |a| where finite, else 0: the same maximum (0 when nothing is finite), no copies
+    with np.errstate(invalid="ignore"):
+        return max((float(np.max(np.abs(a), where=np.isfinite(a), initial=0.0))
+                    for a in arrays if np.size(a)), default=0.0)
 
 
 def rel(a: np.ndarray, b: np.ndarray, floor: float = 1e-30) -> np.ndarray:

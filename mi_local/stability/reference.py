@@ -230,15 +230,27 @@ def eval_interval(plugin: str, params: Mapping, wi, wo, k: int = 8):
     inputs as directions.
     """
     ref, unc = eval_cos(plugin, params, wi, wo, spread=True)
-    rng = np.random.default_rng(11)
     lo, hi = ref - unc, ref + unc
     ui, uo = unit(wi), unit(wo)
-    for _ in range(k):
-        e_i = 1.0 + PERTURBATION * rng.choice([-1.0, 1.0], size=np.shape(wi))
-        e_o = 1.0 + PERTURBATION * rng.choice([-1.0, 1.0], size=np.shape(wo))
+    for e_i, e_o in _perturbations(np.shape(wi), np.shape(wo), k):
         r = eval_cos(plugin, params, ui * e_i, uo * e_o, normalize=False)
         lo, hi = np.minimum(lo, r - unc), np.maximum(hi, r + unc)
     return lo, hi
+
+
+@functools.lru_cache(maxsize=64)
+def _perturbations(shape_i: tuple, shape_o: tuple, k: int) -> tuple[tuple[np.ndarray, ...], ...]:
+    """:func:`eval_interval`'s k factors (wi's, wo's) of 1 +- PERTURBATION per component:
+    the same for every call of these shapes (one seed), so drawn once (read-only)."""
+    rng = np.random.default_rng(11)
+    out = []
+    for _ in range(k):
+        pair = tuple(1.0 + PERTURBATION * rng.choice([-1.0, 1.0], size=shape)
+                     for shape in (shape_i, shape_o))
+        for a in pair:
+            a.flags.writeable = False
+        out.append(pair)
+    return tuple(out)
 
 
 def d3d_attenuation(dist: np.ndarray, k: tuple[float, float, float],

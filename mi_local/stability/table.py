@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io as _io
 import math
@@ -17,6 +18,7 @@ from mi_local.stability.checks_dielectric import (
     check_dispersion,
     check_interface,
     check_monotone,
+    spectral_variant,
 )
 from mi_local.stability.checks_light import check_light
 from mi_local.stability.checks_render import (
@@ -42,6 +44,11 @@ CHECKS: dict[str, Callable[[Case], dict]] = {
     "render_light_behind": check_render_light_behind,
     "render_extreme_lights": check_render_extreme_lights,
 }
+#: ``Case.check`` -> the context its rows run in, entered once for all of them (a
+#: variant switch costs more than a row)
+CONTEXTS: dict[str, Callable[[], contextlib.AbstractContextManager]] = {
+    "dispersion": spectral_variant,
+}
 
 
 def run_case(case: Case) -> dict:
@@ -65,15 +72,24 @@ def run(quick: bool = False, cases: Sequence[Case] | None = None,
     import mi_local
 
     mi_local.register()
-    rows = []
-    for case in case_table.CASES if cases is None else cases:
-        if quick and not case.quick:
-            continue
-        result = run_case(case)
-        rows.append(result)
+    todo = [c for c in (case_table.CASES if cases is None else cases) if c.quick or not quick]
+    rows: dict[int, dict] = {}
+
+    def run_at(i: int) -> None:
+        rows[i] = run_case(todo[i])
         if progress is not None:
-            progress(case, result)
-    return rows
+            progress(todo[i], rows[i])
+
+    for check, context in CONTEXTS.items():  # first the rows that share a context
+        group = [i for i, c in enumerate(todo) if c.check == check]
+        if group:
+            with context():
+                for i in group:
+                    run_at(i)
+    for i in range(len(todo)):
+        if i not in rows:
+            run_at(i)
+    return [rows[i] for i in range(len(todo))]
 
 
 COLUMNS = ("case", "worst finite", "NaN/inf of N", "pdf/eval consistency", "albedo", "result")
