@@ -7,7 +7,9 @@ row, named by the case); the renders are marked ``slow`` (``mi-local stability
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import drjit as dr
 import mitsuba as mi
@@ -29,6 +31,26 @@ def _param(case: stability.Case):
 def test_row(case: stability.Case):
     row = stability.run_case(case)
     assert row["passed"], f"{case.id}: {row['reason']}"
+
+
+#: every row but the renders as the unbatched table gave it (one query per incident
+#: direction, one kernel per conversion), keyed by case id, without its seconds: written
+#: by ``stability.run(cases=...)`` at commit 3a256a6, the last before the batched table
+UNBATCHED_ROWS = Path(__file__).parent / "data" / "stability_rows.json"
+
+
+def test_batched_table_gives_the_unbatched_rows_case_by_case():
+    """The batched table (a row's directions and samples as one wide array, the dispersion
+    rows in one variant switch) computes every row of the unbatched one: each number
+    and text the same, in the table's order. A row added since has no snapshot."""
+    expected = json.loads(UNBATCHED_ROWS.read_text())
+    cases = [c for c in stability.CASES if c.id in expected]
+    assert len(cases) == len(expected)  # no snapshot row lost its case
+    rows = stability.run(cases=cases)
+    assert [f"{r['plugin']}: {r['case']}" for r in rows] == [c.id for c in cases]
+    for case, row in zip(cases, rows, strict=True):
+        got = json.dumps({k: v for k, v in row.items() if k != "seconds"}, sort_keys=True)
+        assert got == json.dumps(expected[case.id], sort_keys=True), case.id
 
 
 def test_table_covers_every_plugin_and_group():
