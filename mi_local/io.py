@@ -119,9 +119,28 @@ def tonemap(image, exposure: float = 0.0) -> np.ndarray:
     return out
 
 
+def png_bytes(pixels: np.ndarray) -> bytes:
+    """An 8-bit (H, W, 3) RGB or (H, W, 4) RGBA image as PNG file bytes (zlib, no
+    filter): the pixels matplotlib's ``imsave`` writes, without importing matplotlib
+    (a second and more at start-up, for ``mi-local render``)."""
+    import struct
+    import zlib
+
+    a = np.ascontiguousarray(pixels, dtype=np.uint8)
+    h, w, c = a.shape
+    if c not in (3, 4):
+        raise ValueError(f"png_bytes: expected 3 or 4 channels, got {c}")
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (struct.pack(">I", len(data)) + kind + data
+                + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+
+    rows = np.concatenate([np.zeros((h, 1), np.uint8), a.reshape(h, w * c)], axis=1)
+    return (b"\x89PNG\r\n\x1a\n"
+            + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2 if c == 3 else 6, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(rows.tobytes(), 6)) + chunk(b"IEND", b""))
+
+
 def write_png(target: str | os.PathLike, image, exposure: float = 0.0) -> None:
     """A tone-mapped sRGB preview of a linear image."""
-    import matplotlib.image
-
-    with atomic_path(target, suffix=".png") as tmp:
-        matplotlib.image.imsave(str(tmp), tonemap(image, exposure), format="png")
+    write_bytes(target, png_bytes(tonemap(image, exposure)))

@@ -92,3 +92,42 @@ def test_experiment_scripts_share_the_error_path(capsys):
     assert len(err) == 1 and err[0].startswith("error: experiments/lights.py") and "nope" in err[0]
     with pytest.raises(Exception, match="nope"):
         experiment_main("lights.py", ["--budget", "nope", "--debug"])
+
+
+@pytest.mark.parametrize("channels", [3, 4])
+def test_png_bytes_decode_to_the_pixels(tmp_path, channels):
+    """io.png_bytes (the previews, the error maps) writes the pixels it is given: decoded
+    by matplotlib, as matplotlib's own imsave of them decodes."""
+    import matplotlib.image
+
+    rng = np.random.default_rng(0)
+    pixels = rng.integers(0, 256, size=(7, 5, channels), dtype=np.uint8)
+    path = tmp_path / "a.png"
+    path.write_bytes(io.png_bytes(pixels))
+    ours = matplotlib.image.imread(path)
+    matplotlib.image.imsave(tmp_path / "b.png", pixels)
+    theirs = matplotlib.image.imread(tmp_path / "b.png")
+    assert ours.shape == (7, 5, channels)
+    np.testing.assert_array_equal(np.round(ours * 255).astype(np.uint8), pixels)
+    np.testing.assert_array_equal(ours, theirs[..., :channels])
+
+
+def test_help_and_render_do_not_import_what_they_do_not_use(tmp_path):
+    """``mi-local --help`` imports neither drjit, mitsuba nor matplotlib; ``mi-local render``
+    no matplotlib, Dask or selenium (the report's figures, cluster and page tests)."""
+    probe = ("import sys\nfrom mi_local.cli import build_parser\nbuild_parser()\n"
+             "print(sorted(m for m in ('drjit', 'mitsuba', 'matplotlib', 'distributed', "
+             "'selenium') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"
+    scene = Path(__file__).parents[1] / "scenes" / "phong.xml"
+    render = ("import sys\nfrom mi_local.cli import main\n"
+              f"assert main(['render', {str(scene)!r}, '-o', {str(tmp_path / 'a.exr')!r}, "
+              "'--spp', '1', '-D', 'res=8', '-q']) == 0\n"
+              "print(sorted(m for m in ('matplotlib', 'distributed', 'selenium') "
+              "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", render], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"
+    assert (tmp_path / "a.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

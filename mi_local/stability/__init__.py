@@ -51,22 +51,22 @@ Policies that the table documents (each has rows):
 if a row fails. ``--quick`` skips the renders.
 """
 
-from mi_local.stability.cases import CASES, Case, build_cases
-from mi_local.stability.checks_render import RENDER_RES, RENDER_SPP, preview_scene
-from mi_local.stability.cli import add_stability_command
-from mi_local.stability.table import (
-                                      CHECKS,
-                                      COLUMNS,
-                                      format_csv,
-                                      format_markdown,
-                                      format_table,
-                                      row_cells,
-                                      run,
-                                      run_case,
-                                      summary,
-                                      write,
-)
+import importlib
 
-__all__ = ["CASES", "CHECKS", "COLUMNS", "Case", "RENDER_RES", "RENDER_SPP",
-           "add_stability_command", "build_cases", "format_csv", "format_markdown",
-           "format_table", "preview_scene", "row_cells", "run", "run_case", "summary", "write"]
+#: each public name -> the module of the package that defines it, imported on first use
+#: (``mi-local --help`` builds the stability command without the checks and mitsuba)
+_PUBLIC = {
+    **dict.fromkeys(("CASES", "Case", "build_cases"), "cases"),
+    **dict.fromkeys(("RENDER_RES", "RENDER_SPP", "preview_scene"), "checks_render"),
+    "add_stability_command": "cli",
+    **dict.fromkeys(("CHECKS", "COLUMNS", "format_csv", "format_markdown", "format_table",
+                     "row_cells", "run", "run_case", "summary", "write"), "table"),
+}
+
+__all__ = sorted(_PUBLIC)
+
+
+def __getattr__(name: str):
+    if name in _PUBLIC:
+        return getattr(importlib.import_module(f"mi_local.stability.{_PUBLIC[name]}"), name)
+    raise AttributeError(f"module 'mi_local.stability' has no attribute {name!r}")

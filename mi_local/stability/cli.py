@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import sys
+from typing import TYPE_CHECKING
 
 from mi_local._cliutil import add_debug_flag
-from mi_local.stability.cases import Case
-from mi_local.stability.table import format_table, run, write
+
+if TYPE_CHECKING:
+    from mi_local.stability.cases import Case
 
 
 def cmd_stability(args) -> int:
+    from mi_local.stability.table import format_table, run, write
+
     def progress(case: Case, row: dict) -> None:
         if not row["passed"] and not args.quiet:
             print(f"FAIL {case.id}: {row['reason']}", file=sys.stderr)

@@ -145,17 +145,7 @@ def error_png(path: Path, err: np.ndarray) -> None:
     t = (np.log10(np.clip(np.nan_to_num(err, nan=hi), lo, hi)) - math.log10(lo)) / math.log10(
         hi / lo)
     rgb = (matplotlib.colormaps["inferno"](t)[..., :3] * 255).astype(np.uint8)
-    io.write_bytes(path, _png_bytes(rgb))
-
-
-def _png_bytes(rgb: np.ndarray) -> bytes:
-    import io as _io
-
-    import matplotlib.image
-
-    buf = _io.BytesIO()
-    matplotlib.image.imsave(buf, rgb, format="png")
-    return buf.getvalue()
+    io.write_bytes(path, io.png_bytes(rgb))
 
 
 def colorbar_png(out_dir: Path) -> str:
