@@ -132,6 +132,10 @@ def _rel(path: Path, out_dir: Path) -> str:
 # ----------------------------------------------------------------- figures
 
 
+#: a title's height over its axes, given: where matplotlib would put it (no tick labels on
+#: top), without measuring every tick label at each draw (a third of a plot's time)
+TITLE_Y = 1.0
+
 #: the false-colour scale of every error map in the report (per-pixel relMSE)
 ERR_RANGE = (1e-4, 10.0)
 ERR_BAR = "error_colorbar.png"
@@ -204,7 +208,7 @@ def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("p
         for k, pair in enumerate(pairs):
             plot_convergence(ax, pair["convergence"], overlay_label=pair["empirical"],
                              color=colors[k], show_ref=False)
-        ax.set_title(group["title"], fontsize=9)
+        ax.set_title(group["title"], fontsize=9, y=TITLE_Y)
     else:
         cols = min(n, 4)
         rows = math.ceil(n / cols)
@@ -295,7 +299,7 @@ def plot_albedo(ax, a: dict) -> None:
         top = max(top, *[v + (s or 0) for v, s in zip(a[key], a[f"{key}_se"]) if v is not None])
     ax.set_ylim(0, max(top * 1.15, 1e-6))  # albedos from 0: flat curves look flat
     ax.ticklabel_format(axis="y", useOffset=False, style="plain")
-    ax.set_title(a["label"], fontsize=9)
+    ax.set_title(a["label"], fontsize=9, y=TITLE_Y)
     ax.set_xlabel("incidence angle theta_i [deg]", fontsize=8)
     ax.set_ylabel("directional albedo", fontsize=8)
     ax.tick_params(labelsize=7)
@@ -371,7 +375,7 @@ def plot_convergence(ax, conv: dict, *, title: str = "", overlay_label: str | No
     ax.axhline(TARGET, color="0.6", lw=0.6, ls="--")
     ax.set_xlabel("render time [s] (compile excluded)")
     ax.set_ylabel("relMSE")
-    ax.set_title(title, fontsize=8)
+    ax.set_title(title, fontsize=8, y=TITLE_Y)
     ax.legend(fontsize=7, loc="best")
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
     from matplotlib.ticker import NullFormatter
