@@ -13,10 +13,11 @@ estimated by :func:`compile_overhead`.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
 from typing import TypeVar
 
 import drjit as dr
@@ -36,13 +37,47 @@ class RenderResult:
 T = TypeVar("T")
 
 
+@dataclass
+class Spent:
+    """Wall seconds by kind of work (``render``, ``compile``, ``table``, ``figure``) for
+    the report's benchmark (``benchmarks/bench_report.py``). A kind is charged only
+    while no other is running: a table's renders are the table's, :func:`warm_up`'s
+    renders its compile, so the kinds never add up to more than the wall time.
+    :meth:`close` files what was spent under an experiment's name and starts again."""
+
+    seconds: dict[str, float] = field(default_factory=dict)
+    log: list[tuple[str, dict[str, float]]] = field(default_factory=list)
+    _running: str | None = None
+
+    @contextlib.contextmanager
+    def on(self, kind: str) -> Iterator[None]:
+        if self._running is not None:  # inside another kind: that one is charged
+            yield
+            return
+        self._running, t0 = kind, time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[kind] = self.seconds.get(kind, 0.0) + time.perf_counter() - t0
+            self._running = None
+
+    def close(self, name: str) -> None:
+        self.log.append((name, self.seconds))
+        self.seconds = {}
+
+
+#: this process's :class:`Spent` (the report files each experiment's at its end)
+SPENT = Spent()
+
+
 def timed(work: Callable[[], T]) -> tuple[T, float]:
     """(``work()``, its wall seconds): the clock stops after ``dr.sync_thread()``, so the
     kernels ``work`` launched are finished. Every timing of a render goes through here."""
-    t0 = time.perf_counter()
-    result = work()
-    dr.sync_thread()
-    return result, time.perf_counter() - t0
+    with SPENT.on("render"):
+        t0 = time.perf_counter()
+        result = work()
+        dr.sync_thread()
+        return result, time.perf_counter() - t0
 
 
 def pass_seed(seed: int, index: int) -> int:
@@ -52,10 +87,11 @@ def pass_seed(seed: int, index: int) -> int:
 
 def render_once(scene: mi.Scene, spp: int, seed: int, sensor: int = 0) -> np.ndarray:
     """One ``mi.render``, finished (``dr.eval`` + ``dr.sync_thread``) before it returns."""
-    img = mi.render(scene, spp=spp, seed=seed, sensor=sensor)
-    dr.eval(img)
-    dr.sync_thread()
-    return np.array(img, dtype=np.float32)
+    with SPENT.on("render"):
+        img = mi.render(scene, spp=spp, seed=seed, sensor=sensor)
+        dr.eval(img)
+        dr.sync_thread()
+        return np.array(img, dtype=np.float32)
 
 
 def timed_once(scene: mi.Scene, spp: int, seed: int, sensor: int = 0) -> tuple[np.ndarray, float]:
@@ -83,8 +119,9 @@ def compile_overhead(first: float, warm: float, first_spp: float = 1, warm_spp: 
 
 def warm_up(scene: mi.Scene, seed: int = 0, sensor: int = 0) -> float:
     """Trace and compile ``scene``'s kernel (two 1-spp renders); returns its compile seconds."""
-    first = timed_once(scene, 1, seed, sensor)[1]
-    return compile_overhead(first, timed_once(scene, 1, seed, sensor)[1])
+    with SPENT.on("compile"):
+        first = timed_once(scene, 1, seed, sensor)[1]
+        return compile_overhead(first, timed_once(scene, 1, seed, sensor)[1])
 
 
 def render(

@@ -152,7 +152,8 @@ def under(name: str, *packages: str) -> bool:
 DECLARATION_IMPORTS = {
     "mi_local.experiments": {"mi_local.stability": None, "mi_local.convert": None,
                              "mi_local.study.cli": {"experiment_main"}},
-    "mi_local.benchmarks": {"mi_local.study.bench": {"bench_main", "cluster_bench_main"}},
+    "mi_local.benchmarks": {"mi_local.study.bench": {"bench_main", "cluster_bench_main",
+                                                     "report_bench_main"}},
 }
 DASK_MODULES = ("mi_local.study.cluster", "mi_local.study.distributed")
 #: who may import the Dask modules: a command line that was given --workers/--scheduler,

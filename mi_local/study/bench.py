@@ -286,3 +286,97 @@ def _bench_cluster(args) -> int:
                                      "budget": args.budget, "only": args.only,
                                      "complete": True})
     return 0
+
+
+# ------------------------------------------------- the report's time, by kind
+
+
+#: the report as a user runs it (``mi-local report ...``), then the seconds by kind that
+#: it spent (:data:`mi_local.render.SPENT`, filed per experiment) written to argv[1]
+_SPLIT_PROBE = ("import json, sys\nfrom mi_local import render\nfrom mi_local.cli import main\n"
+                "status = main(sys.argv[2:])\n"
+                "open(sys.argv[1], 'w').write(json.dumps(render.SPENT.log))\n"
+                "raise SystemExit(status)")
+#: the kinds of :class:`mi_local.render.Spent`, in the table's order
+KINDS = ("render", "compile", "table", "figure")
+
+
+def split_run(budget: str, only: list[str], root: Path, warm_home: Path | None = None) -> dict:
+    """One ``mi-local report`` in its own process on an empty cache (and an empty HOME,
+    so an empty kernel cache, unless ``warm_home``): its wall and CPU seconds and each
+    experiment's wall seconds by kind."""
+    out, cache = root / "rep", root / "cache"
+    home = warm_home or root / "home"
+    home.mkdir(parents=True, exist_ok=True)
+    split = root / "split.json"
+    cmd = [sys.executable, "-c", _SPLIT_PROBE, str(split), "report", "--budget", budget, "-q",
+           "--out", str(out), "--cache", str(cache)] + (["--only", *only] if only else [])
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, env={**os.environ, "HOME": str(home)})
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    results = json.loads((out / "results.json").read_text())
+    walls = {e["name"]: e["wall_seconds"] for e in results["experiments"]}
+    rows = []
+    for name, spent in json.loads(split.read_text()):
+        exp_wall = walls.get(name)
+        if exp_wall is None:  # what came before the first experiment
+            continue
+        rows.append({"experiment": name, "wall": exp_wall,
+                     **{k: spent.get(k, 0.0) for k in KINDS},
+                     "other": exp_wall - sum(spent.get(k, 0.0) for k in KINDS)})
+    return {"wall": wall, "cpu": (after.ru_utime - before.ru_utime)
+            + (after.ru_stime - before.ru_stime), "report_wall": results["header"]["wall_seconds"],
+            "rows": rows, "load": os.getloadavg()[0]}
+
+
+def format_split(run: dict) -> str:
+    """The Markdown table of :func:`split_run`: per experiment and in all, each kind's
+    seconds and the wall time over the render time."""
+    head = ["experiment", "wall (s)", *(f"{k} (s)" for k in KINDS), "other (s)", "wall / render"]
+    total = {k: sum(r[k] for r in run["rows"]) for k in ("wall", *KINDS, "other")}
+    # the whole process: imports, plans and the page are the rest of its wall time
+    whole = {**total, "experiment": "whole command", "wall": run["wall"],
+             "other": total["other"] + run["wall"] - total["wall"]}
+    body = [[r["experiment"], *(f"{r[k]:.1f}" for k in ("wall", *KINDS, "other")),
+             f"{r['wall'] / r['render']:.2f}" if r["render"] > 0 else "-"]
+            for r in [*run["rows"], whole]]
+    return _table(head, body, True)
+
+
+def report_bench_main(doc: str | None, argv: Sequence[str] | None = None) -> int:
+    """The report benchmark's command line (``benchmarks/bench_report.py``)."""
+    parser = Parser(prog="bench_report.py", description=(doc or "").split("\n\n")[0])
+    parser.add_argument("--budget", default="quick", choices=("tiny", "quick", "full"))
+    parser.add_argument("--only", nargs="+", default=[])
+    parser.add_argument("--warm", action="store_true", help="keep one HOME (the kernel "
+                        "cache) for the run, warmed by a first run that is not shown")
+    parser.add_argument("--json", default=None, help="also write the numbers here")
+    add_debug_flag(parser)
+    parser.set_defaults(func=_bench_report)
+    return run(parser, argv)
+
+
+def _bench_report(args) -> int:
+    root = Path(tempfile.mkdtemp(prefix="mi_local_bench_report_"))
+    try:
+        home = None
+        if args.warm:
+            home = root / "home"
+            split_run(args.budget, args.only, root / "warm-up", home)
+        result = split_run(args.budget, args.only, root / "run", home)
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+    print(format_split(result))
+    print(f"\n{args.budget} report{' --only ' + ' '.join(args.only) if args.only else ''}, "
+          f"{'warm' if args.warm else 'cold'} kernel cache, empty render cache: "
+          f"{result['wall']:.1f} s wall, {result['cpu']:.1f} s CPU; {os.cpu_count()} cores, "
+          f"load average {result['load']:.1f} at the end. render: timed renders (after "
+          "dr.sync_thread); compile: warm_up (tracing, compiling, two 1-spp renders); table: "
+          "a table's own renders and numbers; figure: images, viewer data and plots; other: "
+          "the rest of the experiment (scene loading, metrics, BRDF slices, the cache)")
+    if args.json:
+        write_json(Path(args.json), {**result, "budget": args.budget, "only": args.only,
+                                     "warm": args.warm})
+    return 0

@@ -192,6 +192,7 @@ def run(modules: list[ModuleType], args) -> int:
     import drjit as dr
 
     import mi_local
+    from mi_local.render import SPENT
     from mi_local.study import figures, report
     from mi_local.study.cache import RenderCache
     from mi_local.study.runner import Runner
@@ -231,10 +232,12 @@ def run(modules: list[ModuleType], args) -> int:
         # on a terminal the bar; elsewhere (a CI log) one line per experiment
         lines = runner.progress.lines
         runner.submit(plans)
+        SPENT.close("(start: imports, plans)")
         for k, exp in enumerate(plans, 1):
             t_exp = time.perf_counter()
             section = {**figures.draw(runner.run(exp), out, args.figure_format),
                        "wall_seconds": time.perf_counter() - t_exp}
+            SPENT.close(exp.name)  # its render, compile, table and figure seconds
             runner.tick()
             sections.append(section)
             if lines:

@@ -39,7 +39,7 @@ from dataclasses import replace
 import numpy as np
 
 from mi_local import metrics
-from mi_local.render import render, render_once, timed_pass, warm_up
+from mi_local.render import SPENT, render, render_once, timed_pass, warm_up
 from mi_local.study import brdf, convergence, scenes
 from mi_local.study import mapping as mapping_mod
 from mi_local.study.cache import RenderCache, as_stored, make_key
@@ -282,7 +282,8 @@ def table_unit(r: Renderer, inputs: Mapping, key: str, renders: Callable) -> Out
     first (a table loads its own)."""
     r.drop_scenes()
     r.say(f"rendering {renders.__qualname__}")
-    return {key: renders(r.budget)}
+    with SPENT.on("table"):
+        return {key: renders(r.budget)}
 
 
 def missing_part(unit: Unit, missing: Sequence[str]) -> Unit:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from mi_local import io, metrics
+from mi_local.render import SPENT
 from mi_local.study import brdf, viewer
 from mi_local.study.convergence import TARGET
 from mi_local.study.reduce import Measured
@@ -27,6 +28,11 @@ def draw(measured: Measured, out_dir: Path, formats: Sequence[str] = ("png",)) -
     """Write the section's images, viewer data and figures under ``out_dir``; returns
     a copy of the section with their paths added (``measured`` is left as it is).
     ``formats``: the plots' file formats beside the PNG the page shows (``svg``, ``pdf``)."""
+    with SPENT.on("figure"):
+        return _draw(measured, Path(out_dir), formats)
+
+
+def _draw(measured: Measured, out_dir: Path, formats: Sequence[str]) -> dict:
     exp, section = measured.experiment, copy.deepcopy(measured.section)
     fig_dir = Path(out_dir) / exp.name
     for group, out in zip(exp.groups, section["groups"], strict=True):
@@ -55,7 +61,8 @@ def replot(section: dict, out_dir: Path, formats: Sequence[str] = ("png",)) -> d
     """Draw the section's plots again from its numbers alone (results.json holds all
     they need): convergence curves, BRDF slices and albedos, the mapping fit. Returns a
     copy of ``section`` with the plots' paths (``section`` is left as it is)."""
-    return _plot(copy.deepcopy(section), out_dir, formats)
+    with SPENT.on("figure"):
+        return _plot(copy.deepcopy(section), out_dir, formats)
 
 
 def _plot(section: dict, out_dir: Path, formats: Sequence[str]) -> dict:

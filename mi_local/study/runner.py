@@ -28,7 +28,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 
-from mi_local.render import timed_render
+from mi_local.render import SPENT, timed_render
 from mi_local.study import brdf, execute, reduce, results, scenes
 from mi_local.study import mapping as mapping_mod
 from mi_local.study import plan as plan_mod
@@ -156,9 +156,10 @@ class Runner:
         table_results = []
         for table in exp.tables:
             self.progress.say(f"{exp.name}: table {table.name}")
-            columns, cells, numbers, *extra = (
-                table.compute(b, tables[table.renders]) if table.renders is not None
-                else table.compute(b))
+            with SPENT.on("table"):
+                columns, cells, numbers, *extra = (
+                    table.compute(b, tables[table.renders]) if table.renders is not None
+                    else table.compute(b))
             table_images[table.name] = extra[0] if extra else {}
             table_results.append(results.TableResult(
                 table.name, table.title, table.note, list(columns),

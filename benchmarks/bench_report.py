@@ -1,0 +1,22 @@
+"""Report benchmark: where the report's time goes, per experiment, in one run.
+
+    python benchmarks/bench_report.py [--budget quick] [--only NAME ...] [--warm]
+                                      [--json FILE]
+
+Runs ``mi-local report`` as its own process, as a user would on a fresh machine (an
+empty render cache and an empty HOME, so an empty drjit kernel cache; ``--warm``: a
+first run fills one HOME's kernel cache, and the second run is shown), and prints
+per experiment, measured side by side in that one run: the render time (the timed
+renders, after ``dr.sync_thread()``), the compile time (``warm_up``: tracing and
+compiling a scene's kernel), the table time (a table's renders and numbers, e.g. the
+stability table), the figure time (images, viewer data, plots) and everything else,
+and the ratio of the wall time to the render time. The last row is the whole
+command, imports, planning and the page included.
+"""
+
+from __future__ import annotations
+
+from mi_local.study.bench import report_bench_main
+
+if __name__ == "__main__":
+    raise SystemExit(report_bench_main(__doc__))
