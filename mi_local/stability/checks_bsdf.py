@@ -61,10 +61,8 @@ def _eval_part(case: Case, wi: np.ndarray, wos: np.ndarray, out: dict, tally: _T
     this wi's slice of :func:`_evaluate`'s outputs)."""
     value, pdf, ev, pd = out["value"], out["pdf"], out["eval"], out["pdf_alone"]
     tally.outputs += [value, pdf, ev, pd]
-    if reference.has_eval(case.plugin) and np.all(np.isfinite(value)):
-        lo, hi = reference.eval_interval(case.plugin, case.params,
-                                         np.broadcast_to(wi, wos.shape).astype(np.float64),
-                                         wos.astype(np.float64))
+    if "interval" in out and np.all(np.isfinite(value)):
+        lo, hi = out["interval"]
         v = value.mean(axis=-1)
         dev = np.maximum(lo * (1 - TOL_REF_REL) - v, v - hi * (1 + TOL_REF_REL))
         scale = max(float(np.max(np.abs(hi), initial=0.0)), 1e-30)
@@ -156,7 +154,13 @@ def check_bsdf(case: Case) -> dict:
         wos.append(wo_set(case.inputs.get("wo", "sphere"), wi, case.n, case, rng))
         us.append(samples(n, rng))
     delta = _is_delta(bsdf)
-    for wi, wo, out in zip(wis, wos, _evaluate(bsdf, wis, wos, us, delta), strict=True):
+    outs = _evaluate(bsdf, wis, wos, us, delta)
+    if reference.has_eval(case.plugin):  # the float64 reference intervals, all wi at once
+        queries = [(np.broadcast_to(wi, wo.shape), wo) for wi, wo in zip(wis, wos)]
+        for out, interval in zip(outs, reference.eval_intervals(case.plugin, case.params,
+                                                                queries), strict=True):
+            out["interval"] = interval
+    for wi, wo, out in zip(wis, wos, outs, strict=True):
         _eval_part(case, wi, wo, out, tally)
         _sample_part(case, wi, n, out, delta, tally)
     bad = count_nonfinite(*tally.outputs)

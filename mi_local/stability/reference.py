@@ -229,13 +229,26 @@ def eval_interval(plugin: str, params: Mapping, wi, wo, k: int = 8):
     "unnormalised" rows) is not in the interval: the plugin must treat its
     inputs as directions.
     """
+    return eval_intervals(plugin, params, [(wi, wo)], k)[0]
+
+
+def eval_intervals(plugin: str, params: Mapping, queries, k: int = 8) -> list[tuple]:
+    """:func:`eval_interval` of each (wi, wo) of ``queries``, all in one evaluation: each
+    query keeps the perturbations a call for it alone draws, and the formulas work
+    element by element, so each interval is the one its own call gives."""
+    wi = np.concatenate([np.asarray(q[0], np.float64) for q in queries])
+    wo = np.concatenate([np.asarray(q[1], np.float64) for q in queries])
     ref, unc = eval_cos(plugin, params, wi, wo, spread=True)
     lo, hi = ref - unc, ref + unc
     ui, uo = unit(wi), unit(wo)
-    for e_i, e_o in _perturbations(np.shape(wi), np.shape(wo), k):
+    factors = [_perturbations(np.shape(q[0]), np.shape(q[1]), k) for q in queries]
+    for j in range(k):
+        e_i = np.concatenate([f[j][0] for f in factors])
+        e_o = np.concatenate([f[j][1] for f in factors])
         r = eval_cos(plugin, params, ui * e_i, uo * e_o, normalize=False)
         lo, hi = np.minimum(lo, r - unc), np.maximum(hi, r + unc)
-    return lo, hi
+    ends = np.cumsum([len(q[0]) for q in queries])[:-1]
+    return list(zip(np.split(lo, ends), np.split(hi, ends), strict=True))
 
 
 @functools.lru_cache(maxsize=64)
