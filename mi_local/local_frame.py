@@ -17,10 +17,32 @@ import mitsuba as mi
 import numpy as np
 
 
+def aligned_f32(a) -> np.ndarray:
+    """``a`` as contiguous float32 in a 64-byte aligned buffer (rounded once). drjit reads
+    a numpy array in place and compiles its loads for the buffer's alignment: an array
+    aligned by chance gives a kernel of its own, and each row of the stability table
+    compiled anew (132 compiles for 149 rows before)."""
+    a = np.asarray(a)
+    if a.dtype != np.float32:
+        a = a.astype(np.float64).astype(np.float32)
+    if a.flags.c_contiguous and a.ctypes.data % 64 == 0:
+        return a
+    buf = np.empty(a.size + 16, np.float32)
+    start = (-buf.ctypes.data % 64) // 4
+    out = buf[start:start + a.size].reshape(a.shape)
+    out[...] = a
+    return out
+
+
+def float1(a) -> mi.Float:
+    """A 1-D array as an mi.Float (float32, from an aligned buffer: :func:`aligned_f32`)."""
+    return mi.Float(aligned_f32(a))
+
+
 def vector3f(a) -> mi.Vector3f:
     """(N, 3) or (3,) array -> mi.Vector3f of N lanes (rounded once to float32)."""
     a = np.asarray(a, dtype=np.float64).astype(np.float32).reshape(-1, 3)
-    return mi.Vector3f(*(np.ascontiguousarray(a[:, k]) for k in range(3)))
+    return mi.Vector3f(*(aligned_f32(a[:, k]) for k in range(3)))
 
 
 def to_numpy(v) -> np.ndarray:
@@ -59,5 +81,5 @@ def interaction(wi, n: int | None = None, *, t=None) -> mi.SurfaceInteraction3f:
     si.uv = mi.Point2f(0.5, 0.5)
     if t is not None:
         t32 = np.broadcast_to(np.asarray(t, dtype=np.float64).astype(np.float32), (width,))
-        si.t = mi.Float(np.ascontiguousarray(t32))
+        si.t = float1(t32)
     return si

@@ -12,7 +12,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mi_local.local_frame import interaction, to_numpy, to_numpy_all, vector3f
+from mi_local.local_frame import float1, interaction, to_numpy, to_numpy_all, vector3f
 from mi_local.stability import reference
 from mi_local.stability.cases import INF, NAN, Case
 from mi_local.stability.inputs import dir_from_cos, eta, load, samples, wi_set, wo_set
@@ -123,7 +123,7 @@ def _evaluate(bsdf, wis: np.ndarray, wos: list[np.ndarray], us: list[np.ndarray]
     u = np.concatenate(us, axis=1)
     wi_s = np.concatenate([np.broadcast_to(wi, (uk.shape[1], 3)) for wi, uk in zip(wis, us)])
     si_s = interaction(wi_s)
-    bs, weight = bsdf.sample(ctx, si_s, mi.Float(u[0]), mi.Point2f(u[1], u[2]))
+    bs, weight = bsdf.sample(ctx, si_s, float1(u[0]), mi.Point2f(float1(u[1]), float1(u[2])))
     first = {"value": value, "pdf": pdf, "eval": ev, "pdf_alone": pd, "weight": weight,
              "sampled_pdf": bs.pdf, "wo": bs.wo}
     dr.eval(*first.values())
@@ -199,8 +199,8 @@ def check_lobe_precision(case: Case) -> dict:
     rng = np.random.default_rng(7)
     u = rng.random((3, n)).astype(np.float32)
     wi = np.array([0.0, 0.0, 1.0])
-    bs, weight = bsdf.sample(mi.BSDFContext(), interaction(wi, n), mi.Float(u[0]),
-                             mi.Point2f(u[1], u[2]))
+    bs, weight = bsdf.sample(mi.BSDFContext(), interaction(wi, n), float1(u[0]),
+                             mi.Point2f(float1(u[1]), float1(u[2])))
     wo, pdf, w = to_numpy_all(bs.wo, bs.pdf, weight)
     valid = (pdf > 0) & np.isfinite(wo).all(axis=1)
     failures: list[str] = []

@@ -10,7 +10,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mi_local.local_frame import interaction, to_numpy_all
+from mi_local.local_frame import float1, interaction, to_numpy_all
 from mi_local.stability import reference
 from mi_local.stability.cases import INF, TAUS, Case
 from mi_local.stability.inputs import CRITICAL_START, dir_from_cos, eta, load, wi_set
@@ -35,7 +35,7 @@ def check_interface(case: Case) -> dict:
     wis = wi_set("interface", case)
     n = len(wis)
     si = interaction(wis)
-    u1, u2 = mi.Float(np.full(n, 0.5, np.float32)), mi.Point2f(0.5, 0.5)
+    u1, u2 = float1(np.full(n, 0.5, np.float32)), mi.Point2f(0.5, 0.5)
     imp = mi.TransportMode.Importance
     bs_r, r = bsdf.sample(mi.BSDFContext(imp, mi.BSDFFlags.All, 0), si, u1, u2)
     bs_t, t = bsdf.sample(mi.BSDFContext(imp, mi.BSDFFlags.All, 1), si, u1, u2)
@@ -93,7 +93,7 @@ def _transmission(bsdfs, d: np.ndarray, glossy: bool) -> list:
     ctx = mi.BSDFContext(mi.TransportMode.Radiance, mi.BSDFFlags.All, 1)
     lazy = []
     for bsdf in bsdfs:
-        bs, w = bsdf.sample(ctx, si, mi.Float(np.full(n, 0.5, np.float32)), mi.Point2f(0.5, 0.5))
+        bs, w = bsdf.sample(ctx, si, float1(np.full(n, 0.5, np.float32)), mi.Point2f(0.5, 0.5))
         lazy += [w, bs.pdf] + ([bsdf.eval(mi.BSDFContext(), si, bs.wo)] if glossy else [])
     outs = iter(to_numpy_all(*lazy))
     return [(next(outs)[:, 0], next(outs), next(outs)[:, 0] if glossy else None)
@@ -168,7 +168,7 @@ def _dispersion_outputs(bsdf, glossy: bool, wavelengths, n: int) -> list[np.ndar
         si.wavelengths = mi.Spectrum(*[float(x) for x in wavelengths])
         ctx = mi.BSDFContext(mode)
         u = rng.random((3, n)).astype(np.float32)
-        bs, weight = bsdf.sample(ctx, si, mi.Float(u[0]), mi.Point2f(u[1], u[2]))
+        bs, weight = bsdf.sample(ctx, si, float1(u[0]), mi.Point2f(float1(u[1]), float1(u[2])))
         sampled.append([weight, bs.pdf, bs.wo, bs.eta])
         queries.append((ctx, si, bs.wo))
     dr.eval(*(v for s in sampled for v in s))  # eval_pdf below reads the sampled wo
