@@ -279,3 +279,26 @@ def test_report_section_is_declared():
     assert exp.name == "numerical_stability"
     assert [p.name for p in exp.groups[0].pairs] == [name for name, _, _ in ns.LIMITS]
     assert stability.COLUMNS[0] == "case" and stability.COLUMNS[-1] == "result"
+
+
+def test_rows_of_one_structure_share_their_kernels():
+    """Two rows of one plugin and structure (phong's lobe at two exponents) compile no
+    kernel of their own: the exponent is opaque and the inputs come from aligned
+    buffers (an unaligned numpy buffer changes the loads drjit compiles)."""
+    from mi_local.local_frame import aligned_f32
+
+    for n in (1, 5, 4097):
+        a = aligned_f32(np.arange(n, dtype=np.float64)[1:] / 3)
+        assert a.dtype == np.float32 and a.flags.c_contiguous and a.ctypes.data % 64 == 0
+        np.testing.assert_array_equal(a, (np.arange(n, dtype=np.float64)[1:] / 3).astype(np.float32))
+    first, second = (c for c in stability.CASES if c.plugin == "phong" and c.check == "bsdf"
+                     and c.name in ("p=1", "p=1000"))
+    stability.run_case(first)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()  # clear
+        stability.run_case(second)
+        launched = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert launched and all(k["cache_hit"] for k in launched)
