@@ -225,3 +225,32 @@ def test_a_ladder_batch_renders_only_the_side_the_cache_lacks(tmp_path):
     assert execute.missing_part(batch, [kept, gone]) is batch
     converged = next(u for u in execute.units(made) if u.kind == "converged")
     assert execute.missing_part(converged, converged.outputs) is converged
+
+
+def test_spent_charges_one_kind_at_a_time_and_files_it_per_experiment():
+    """render.Spent (the report benchmark's split): work inside another kind is that
+    kind's (a table's renders are the table's), so the kinds never sum past the wall
+    time; close() files the seconds under a name and starts again."""
+    import time
+
+    from mi_local.render import Spent
+    from mi_local.study.bench import format_split
+
+    spent = Spent()
+    t0 = time.perf_counter()
+    with spent.on("table"):
+        with spent.on("render"):
+            time.sleep(0.02)
+    with spent.on("render"):
+        time.sleep(0.01)
+    wall = time.perf_counter() - t0
+    spent.close("exp")
+    name, seconds = spent.log[0]
+    assert name == "exp" and set(seconds) == {"table", "render"} and spent.seconds == {}
+    assert seconds["table"] >= 0.02 and 0.01 <= seconds["render"] < 0.02
+    assert sum(seconds.values()) <= wall
+    row = {"experiment": "exp", "wall": 2.0, "render": 0.5, "compile": 0.25, "table": 0.0,
+           "figure": 0.25, "other": 1.0}
+    table = format_split({"rows": [row], "wall": 3.0})
+    assert "| exp | 2.0 | 0.5 | 0.2 | 0.0 | 0.2 | 1.0 | 4.00 |" in table
+    assert "| whole command | 3.0 | 0.5 | 0.2 | 0.0 | 0.2 | 2.0 | 6.00 |" in table
