@@ -1,7 +1,7 @@
 """Report benchmark: where the report's time goes, per experiment, in one run.
 
     python benchmarks/bench_report.py [--budget quick] [--only NAME ...] [--warm]
-                                      [--json FILE]
+                                      [--startup N] [--json FILE]
 
 Runs ``mi-local report`` as its own process, as a user would on a fresh machine (an
 empty render cache and an empty HOME, so an empty drjit kernel cache; ``--warm``: a
@@ -11,7 +11,8 @@ renders, after ``dr.sync_thread()``), the compile time (``warm_up``: tracing and
 compiling a scene's kernel), the table time (a table's renders and numbers, e.g. the
 stability table), the figure time (images, viewer data, plots) and everything else,
 and the ratio of the wall time to the render time. The last row is the whole
-command, imports, planning and the page included.
+command, imports, planning and the page included. ``--startup N`` also times
+``mi-local --help`` and ``mi-local render`` (8x8, 1 spp) N times each, in turn.
 """
 
 from __future__ import annotations

@@ -345,6 +345,39 @@ def format_split(run: dict) -> str:
     return _table(head, body, True)
 
 
+def startup_times(runs: int, root: Path) -> dict[str, dict[str, float]]:
+    """``mi-local --help`` and ``mi-local render`` (scenes/phong.xml at 8x8, 1 spp), each
+    its own process, in turn ``runs`` times: median wall and CPU seconds, and for the
+    render its start-up, the wall time less the render and compile seconds it writes."""
+    from mi_local.io import read_exr
+    from mi_local.study.resources import folder
+
+    exr = root / "startup.exr"
+    commands = {
+        "mi-local --help": ["--help"],
+        "mi-local render (8x8, 1 spp)": ["render", str(folder("scenes") / "phong.xml"), "-o",
+                                         str(exr), "--spp", "1", "-D", "res=8", "-q"],
+    }
+    seen: dict[str, list[tuple[float, float, float]]] = {name: [] for name in commands}
+    for _ in range(runs):
+        for name, args in commands.items():
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "mi_local.cli", *args], check=True,
+                           stdout=subprocess.DEVNULL)
+            wall = time.perf_counter() - t0
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+            work = 0.0
+            if args[0] == "render":
+                header = read_exr(exr)[1]
+                work = float(header["render_seconds"]) + float(header["compile_seconds"])
+            seen[name].append((wall, cpu, wall - work))
+    med = lambda v: sorted(v)[len(v) // 2]  # noqa: E731
+    return {name: {"wall": med([w for w, _, _ in v]), "cpu": med([c for _, c, _ in v]),
+                   "startup": med([s for _, _, s in v])} for name, v in seen.items()}
+
+
 def report_bench_main(doc: str | None, argv: Sequence[str] | None = None) -> int:
     """The report benchmark's command line (``benchmarks/bench_report.py``)."""
     parser = Parser(prog="bench_report.py", description=(doc or "").split("\n\n")[0])
@@ -352,6 +385,8 @@ def report_bench_main(doc: str | None, argv: Sequence[str] | None = None) -> int
     parser.add_argument("--only", nargs="+", default=[])
     parser.add_argument("--warm", action="store_true", help="keep one HOME (the kernel "
                         "cache) for the run, warmed by a first run that is not shown")
+    parser.add_argument("--startup", type=int, default=0, metavar="N", help="also time "
+                        "mi-local --help and mi-local render N times each, in turn")
     parser.add_argument("--json", default=None, help="also write the numbers here")
     add_debug_flag(parser)
     parser.set_defaults(func=_bench_report)
@@ -361,6 +396,7 @@ def report_bench_main(doc: str | None, argv: Sequence[str] | None = None) -> int
 def _bench_report(args) -> int:
     root = Path(tempfile.mkdtemp(prefix="mi_local_bench_report_"))
     try:
+        startup = startup_times(args.startup, root) if args.startup else {}
         home = None
         if args.warm:
             home = root / "home"
@@ -376,7 +412,12 @@ def _bench_report(args) -> int:
           "dr.sync_thread); compile: warm_up (tracing, compiling, two 1-spp renders); table: "
           "a table's own renders and numbers; figure: images, viewer data and plots; other: "
           "the rest of the experiment (scene loading, metrics, BRDF slices, the cache)")
+    if startup:
+        print(f"\n| command ({args.startup} runs each, in turn; medians) | wall (s) | CPU (s) "
+              "| wall less its render and compile (s) |\n|---|---|---|---|")
+        for name, t in startup.items():
+            print(f"| {name} | {t['wall']:.2f} | {t['cpu']:.2f} | {t['startup']:.2f} |")
     if args.json:
         write_json(Path(args.json), {**result, "budget": args.budget, "only": args.only,
-                                     "warm": args.warm})
+                                     "warm": args.warm, "startup": startup})
     return 0
