@@ -287,10 +287,12 @@ def test_rows_of_one_structure_share_their_kernels():
     buffers (an unaligned numpy buffer changes the loads drjit compiles)."""
     from mi_local.local_frame import aligned_f32
 
-    for n in (1, 5, 4097):
-        a = aligned_f32(np.arange(n, dtype=np.float64)[1:] / 3)
-        assert a.dtype == np.float32 and a.flags.c_contiguous and a.ctypes.data % 64 == 0
-        np.testing.assert_array_equal(a, (np.arange(n, dtype=np.float64)[1:] / 3).astype(np.float32))
+    for n in (1, 5, 4097):  # odd offsets into a bigger array, float64 and float32
+        for values in (np.arange(n + 1, dtype=np.float64)[1:] / 3,
+                       (np.arange(n + 1) / 3).astype(np.float32)[1:]):
+            a = aligned_f32(values)
+            assert a.dtype == np.float32 and a.flags.c_contiguous and a.ctypes.data % 64 == 0
+            np.testing.assert_array_equal(a, values.astype(np.float32))
     first, second = (c for c in stability.CASES if c.plugin == "phong" and c.check == "bsdf"
                      and c.name in ("p=1", "p=1000"))
     stability.run_case(first)
