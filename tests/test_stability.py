@@ -7,7 +7,9 @@ row, named by the case); the renders are marked ``slow`` (``mi-local stability
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import drjit as dr
 import mitsuba as mi
@@ -29,6 +31,26 @@ def _param(case: stability.Case):
 def test_row(case: stability.Case):
     row = stability.run_case(case)
     assert row["passed"], f"{case.id}: {row['reason']}"
+
+
+#: every row but the renders as the unbatched table gave it (one query per incident
+#: direction, one kernel per conversion), keyed by case id, without its seconds: written
+#: by ``stability.run(cases=...)`` at commit 3a256a6, the last before the batched table
+UNBATCHED_ROWS = Path(__file__).parent / "data" / "stability_rows.json"
+
+
+def test_batched_table_gives_the_unbatched_rows_case_by_case():
+    """The batched table (a row's directions and samples as one wide array, the dispersion
+    rows in one variant switch) computes every row of the unbatched one: each number
+    and text the same, in the table's order. A row added since has no snapshot."""
+    expected = json.loads(UNBATCHED_ROWS.read_text())
+    cases = [c for c in stability.CASES if c.id in expected]
+    assert len(cases) == len(expected)  # no snapshot row lost its case
+    rows = stability.run(cases=cases)
+    assert [f"{r['plugin']}: {r['case']}" for r in rows] == [c.id for c in cases]
+    for case, row in zip(cases, rows, strict=True):
+        got = json.dumps({k: v for k, v in row.items() if k != "seconds"}, sort_keys=True)
+        assert got == json.dumps(expected[case.id], sort_keys=True), case.id
 
 
 def test_table_covers_every_plugin_and_group():
@@ -261,3 +283,28 @@ def test_report_section_is_declared():
     assert [p.name for p in exp.groups[1].pairs] == [ns.DIMMED[0]]
     assert "not instability" in exp.groups[1].title and "cos theta_i" in exp.groups[1].note
     assert stability.COLUMNS[0] == "case" and stability.COLUMNS[-1] == "result"
+
+
+def test_rows_of_one_structure_share_their_kernels():
+    """Two rows of one plugin and structure (phong's lobe at two exponents) compile no
+    kernel of their own: the exponent is opaque and the inputs come from aligned
+    buffers (an unaligned numpy buffer changes the loads drjit compiles)."""
+    from mi_local.local_frame import aligned_f32
+
+    for n in (1, 5, 4097):  # odd offsets into a bigger array, float64 and float32
+        for values in (np.arange(n + 1, dtype=np.float64)[1:] / 3,
+                       (np.arange(n + 1) / 3).astype(np.float32)[1:]):
+            a = aligned_f32(values)
+            assert a.dtype == np.float32 and a.flags.c_contiguous and a.ctypes.data % 64 == 0
+            np.testing.assert_array_equal(a, values.astype(np.float32))
+    first, second = (c for c in stability.CASES if c.plugin == "phong" and c.check == "bsdf"
+                     and c.name in ("p=1", "p=1000"))
+    stability.run_case(first)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()  # clear
+        stability.run_case(second)
+        launched = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert launched and all(k["cache_hit"] for k in launched)

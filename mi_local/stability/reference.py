@@ -229,16 +229,41 @@ def eval_interval(plugin: str, params: Mapping, wi, wo, k: int = 8):
     "unnormalised" rows) is not in the interval: the plugin must treat its
     inputs as directions.
     """
+    return eval_intervals(plugin, params, [(wi, wo)], k)[0]
+
+
+def eval_intervals(plugin: str, params: Mapping, queries, k: int = 8) -> list[tuple]:
+    """:func:`eval_interval` of each (wi, wo) of ``queries``, all in one evaluation: each
+    query keeps the perturbations a call for it alone draws, and the formulas work
+    element by element, so each interval is the one its own call gives."""
+    wi = np.concatenate([np.asarray(q[0], np.float64) for q in queries])
+    wo = np.concatenate([np.asarray(q[1], np.float64) for q in queries])
     ref, unc = eval_cos(plugin, params, wi, wo, spread=True)
-    rng = np.random.default_rng(11)
     lo, hi = ref - unc, ref + unc
     ui, uo = unit(wi), unit(wo)
-    for _ in range(k):
-        e_i = 1.0 + PERTURBATION * rng.choice([-1.0, 1.0], size=np.shape(wi))
-        e_o = 1.0 + PERTURBATION * rng.choice([-1.0, 1.0], size=np.shape(wo))
+    factors = [_perturbations(np.shape(q[0]), np.shape(q[1]), k) for q in queries]
+    for j in range(k):
+        e_i = np.concatenate([f[j][0] for f in factors])
+        e_o = np.concatenate([f[j][1] for f in factors])
         r = eval_cos(plugin, params, ui * e_i, uo * e_o, normalize=False)
         lo, hi = np.minimum(lo, r - unc), np.maximum(hi, r + unc)
-    return lo, hi
+    ends = np.cumsum([len(q[0]) for q in queries])[:-1]
+    return list(zip(np.split(lo, ends), np.split(hi, ends), strict=True))
+
+
+@functools.lru_cache(maxsize=64)
+def _perturbations(shape_i: tuple, shape_o: tuple, k: int) -> tuple[tuple[np.ndarray, ...], ...]:
+    """:func:`eval_interval`'s k factors (wi's, wo's) of 1 +- PERTURBATION per component:
+    the same for every call of these shapes (one seed), so drawn once (read-only)."""
+    rng = np.random.default_rng(11)
+    out = []
+    for _ in range(k):
+        pair = tuple(1.0 + PERTURBATION * rng.choice([-1.0, 1.0], size=shape)
+                     for shape in (shape_i, shape_o))
+        for a in pair:
+            a.flags.writeable = False
+        out.append(pair)
+    return tuple(out)
 
 
 def d3d_attenuation(dist: np.ndarray, k: tuple[float, float, float],

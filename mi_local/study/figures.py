@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from mi_local import io, metrics
+from mi_local.render import SPENT
 from mi_local.study import brdf, viewer
 from mi_local.study.convergence import TARGET
 from mi_local.study.findings import fmt_t
@@ -28,6 +29,11 @@ def draw(measured: Measured, out_dir: Path, formats: Sequence[str] = ("png",)) -
     """Write the section's images, viewer data and figures under ``out_dir``; returns
     a copy of the section with their paths added (``measured`` is left as it is).
     ``formats``: the plots' file formats beside the PNG the page shows (``svg``, ``pdf``)."""
+    with SPENT.on("figure"):
+        return _draw(measured, Path(out_dir), formats)
+
+
+def _draw(measured: Measured, out_dir: Path, formats: Sequence[str]) -> dict:
     exp, section = measured.experiment, copy.deepcopy(measured.section)
     fig_dir = Path(out_dir) / exp.name
     for group, out in zip(exp.groups, section["groups"], strict=True):
@@ -56,7 +62,8 @@ def replot(section: dict, out_dir: Path, formats: Sequence[str] = ("png",)) -> d
     """Draw the section's plots again from its numbers alone (results.json holds all
     they need): convergence curves, BRDF slices and albedos, the mapping fit. Returns a
     copy of ``section`` with the plots' paths (``section`` is left as it is)."""
-    return _plot(copy.deepcopy(section), out_dir, formats)
+    with SPENT.on("figure"):
+        return _plot(copy.deepcopy(section), out_dir, formats)
 
 
 def _plot(section: dict, out_dir: Path, formats: Sequence[str]) -> dict:
@@ -159,6 +166,10 @@ def _rel(path: Path, out_dir: Path) -> str:
 # ----------------------------------------------------------------- figures
 
 
+#: a title's height over its axes, given: where matplotlib would put it (no tick labels on
+#: top), without measuring every tick label at each draw (a third of a plot's time)
+TITLE_Y = 1.0
+
 #: the false-colour scale of every error map in the report (per-pixel relMSE)
 ERR_RANGE = (1e-4, 10.0)
 ERR_BAR = "error_colorbar.png"
@@ -172,17 +183,7 @@ def error_png(path: Path, err: np.ndarray) -> None:
     t = (np.log10(np.clip(np.nan_to_num(err, nan=hi), lo, hi)) - math.log10(lo)) / math.log10(
         hi / lo)
     rgb = (matplotlib.colormaps["inferno"](t)[..., :3] * 255).astype(np.uint8)
-    io.write_bytes(path, _png_bytes(rgb))
-
-
-def _png_bytes(rgb: np.ndarray) -> bytes:
-    import io as _io
-
-    import matplotlib.image
-
-    buf = _io.BytesIO()
-    matplotlib.image.imsave(buf, rgb, format="png")
-    return buf.getvalue()
+    io.write_bytes(path, io.png_bytes(rgb))
 
 
 def colorbar_png(out_dir: Path) -> str:
@@ -267,7 +268,7 @@ def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("p
         for k, pair in enumerate(pairs):
             plot_convergence(ax, pair["convergence"], overlay_label=pair["empirical"],
                              color=colors[k], show_ref=False)
-        ax.set_title(group["title"], fontsize=9)
+        ax.set_title(group["title"], fontsize=9, y=TITLE_Y)
     else:
         cols = _columns(n)
         rows = math.ceil(n / cols)
@@ -359,7 +360,7 @@ def plot_albedo(ax, a: dict) -> None:
         top = max(top, *[v + (s or 0) for v, s in zip(a[key], a[f"{key}_se"]) if v is not None])
     ax.set_ylim(0, max(top * 1.15, 1e-6))  # albedos from 0: flat curves look flat
     ax.ticklabel_format(axis="y", useOffset=False, style="plain")
-    ax.set_title(a["label"], fontsize=9)
+    ax.set_title(a["label"], fontsize=9, y=TITLE_Y)
     ax.set_xlabel("incidence angle theta_i [deg]", fontsize=8)
     ax.set_ylabel("directional albedo", fontsize=8)
     ax.tick_params(labelsize=7)
@@ -435,7 +436,7 @@ def plot_convergence(ax, conv: dict, *, title: str = "", overlay_label: str | No
     ax.axhline(TARGET, color="0.6", lw=0.6, ls="--")
     ax.set_xlabel("render time [s] (compile excluded)")
     ax.set_ylabel("relMSE")
-    ax.set_title(title, fontsize=8)
+    ax.set_title(title, fontsize=8, y=TITLE_Y)
     ax.legend(fontsize=7, loc="best", framealpha=0.6)  # see-through: no curve hidden
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
     from matplotlib.ticker import NullFormatter
