@@ -30,12 +30,14 @@ def test_the_schema_follows_the_dataclasses():
     assert schema["$defs"]["BiasSq"]["properties"]["verdict"] == {
         "enum": ["agrees", "differs", "undecided"]}
     assert schema["$defs"]["Metrics"]["properties"]["relmse"]["type"] == ["number", "null"]
-    assert schema["$defs"]["ImageFit"]["required"] == ["alpha", "bias", "bias_sq", "bracket",
-                                                       "evaluations"]  # inherited fields
+    assert schema["$defs"]["ImageFit"]["required"] == [
+        "alpha", "bias", "bias_sq", "bracket", "evaluations", "search_objective",
+        "closed_forms"]  # inherited fields first
+    assert "dof" in schema["$defs"]["BiasSq"]["required"]
 
 
 def _bias(**kw):
-    return {"value": 0.0, "low": 0.0, "high": 0.0, "se": 0.0, "verdict": "agrees",
+    return {"value": 0.0, "low": 0.0, "high": 0.0, "se": 0.0, "dof": 7.0, "verdict": "agrees",
             "margin": 0.001, **kw}
 
 

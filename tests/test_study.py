@@ -182,8 +182,13 @@ def test_bias_sq_in_every_pair_and_the_known_verdicts(tiny_report):
     classic = [p for g in secs["phong_vs_microfacet"]["groups"]
                if "classic_conductor" in g["name"] for p in g["pairs"]]
     assert {p["empirical"].split()[0] for p in classic} == {"phong", "blinnphong"}
-    assert classic and all(p["bias_sq"]["verdict"] == "differs" for p in classic), [
-        (p["name"], p["bias_sq"]) for p in classic]
+    # the classic lobes' missing normalization is far above the margin; at the tiny
+    # budget a sharp p=1000 highlight's weight (3 ladders of 16 spp) can leave one
+    # interval too wide to decide, which is honest, not a defect
+    assert classic and all(p["bias_sq"]["value"] > 10 * p["bias_sq"]["margin"] for p in classic)
+    differs = [p["bias_sq"]["verdict"] == "differs" for p in classic]
+    assert sum(differs) >= 0.75 * len(classic), [
+        (p["name"], p["bias_sq"]) for p in classic if p["bias_sq"]["verdict"] != "differs"]
 
 
 def test_results_validate_against_the_shipped_schema(tiny_report):

@@ -43,11 +43,11 @@ def _n(v: float) -> str:
 
 def _iv(sq: dict) -> str:
     """A squared bias with its interval: 0.012 [0.010, 0.014]; an estimate below 0 (an
-    unbiased estimate of a bias near 0) as "<= 0 (estimate -0.0007 [-0.002, 0.0006])"."""
+    unbiased estimate of a bias near 0) as "≤ 0 (estimate -0.0007 [-0.002, 0.0006])"."""
     if sq["low"] == sq["high"]:
         return _n(max(sq["value"], 0.0)) if sq["value"] <= 0 else _n(sq["value"])
     text = f"{_n(sq['value'])} [{_n(sq['low'])}, {_n(sq['high'])}]"
-    return f"<= 0 (estimate {text})" if sq["value"] < 0 else text
+    return f"≤ 0 (estimate {text})" if sq["value"] < 0 else text
 
 
 def _span(values: list[float]) -> str:
