@@ -263,7 +263,7 @@ def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("p
     pairs = group["pairs"]
     n = len(pairs)
     if group["overlay"]:
-        fig, ax = plt.subplots(figsize=(7.2, 4.6))
+        fig, ax = plt.subplots(figsize=(7.2, 4.6 + LEGEND_IN * 0.9))
         colors = plt.cm.tab10(np.arange(n) % 10)
         for k, pair in enumerate(pairs):
             plot_convergence(ax, pair["convergence"], overlay_label=pair["empirical"],
@@ -272,7 +272,8 @@ def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("p
     else:
         cols = _columns(n)
         rows = math.ceil(n / cols)
-        fig, axs = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.5 * rows), squeeze=False)
+        fig, axs = plt.subplots(rows, cols, figsize=(4.4 * cols, (3.5 + LEGEND_IN) * rows),
+                                squeeze=False)
         for k, pair in enumerate(pairs):
             head = (f"{group['sweep']} = {pair['x']:g}" if group["sweep"] and pair["x"]
                     is not None else pair["name"])
@@ -281,10 +282,13 @@ def group_plots(fig_dir: Path, group: dict, budget, formats: Sequence[str] = ("p
             axs[k // cols][k % cols].axis("off")
     path = fig_dir / f"{group['name']}_convergence.png"
     rows_ = 1 if group["overlay"] else math.ceil(n / _columns(n))
-    width = fig.get_size_inches()[0]  # margins in inches: the log tick labels need ~0.7 in
+    width, height = fig.get_size_inches()  # margins in inches: log tick labels need ~0.7
+    legend = LEGEND_IN * (0.9 if group["overlay"] else 1.0)  # each axes' legend below it
     others = _save(fig, path, {"left": 0.75 / width, "right": 1 - 0.1 / width,
-                               "bottom": 0.17 / rows_, "top": 1 - 0.08 / rows_, "wspace": 0.28,
-                               "hspace": 0.45}, formats)
+                               "bottom": (0.7 + legend) / height, "top": 1 - 0.3 / height,
+                               "wspace": 0.28, "hspace": (0.9 + legend) / (height / rows_ - 0.9
+                                                                           - legend)},
+                   formats)
     seeds = f"at least {budget.seeds}" if budget else "several"
     ladder = budget.ladder_max if budget else max(pairs[0]["convergence"]["spp"])
     return [_entry(path, out_dir, others, (
@@ -400,6 +404,10 @@ def mapping_figure(fig_dir: Path, mapping: dict, formats: Sequence[str] = ("png"
 
 
 
+#: inches below each convergence panel for its legend (four entries, one a line)
+LEGEND_IN = 0.75
+
+
 def plot_convergence(ax, conv: dict, *, title: str = "", overlay_label: str | None = None,
          color=None, show_ref: bool = True) -> None:
     """Draw one pair's curves on ``ax`` (log-log), with bias floor and t*."""
@@ -437,7 +445,9 @@ def plot_convergence(ax, conv: dict, *, title: str = "", overlay_label: str | No
     ax.set_xlabel("render time [s] (compile excluded)")
     ax.set_ylabel("relMSE")
     ax.set_title(title, fontsize=8, y=TITLE_Y)
-    ax.legend(fontsize=7, loc="best", framealpha=0.6)  # see-through: no curve hidden
+    # below the axes, under the x label: a legend inside covered the curves
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False,
+              ncol=2 if overlay_label is not None else 1)
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
     from matplotlib.ticker import NullFormatter
 
