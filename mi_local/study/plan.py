@@ -69,12 +69,20 @@ def variant() -> str:
     return mi.variant()
 
 
+def _structure(setup: Setup, budget: Budget) -> dict:
+    """What decides a setup's kernel: its scene's structure, the variant, the versions."""
+    return {"structure": scenes.structure(setup, budget.res), "variant": variant(),
+            "versions": versions()}
+
+
+def _render_key(base: dict, setup: Setup, spp: int, seed: int) -> str:
+    return make_key({**base, "params": dict(setup.params), "spp": spp, "seed": seed})
+
+
 def render_key(setup: Setup, budget: Budget, spp: int, seed: int) -> tuple[str, str]:
     """(render key, structure key): what determines the pixels, hashed."""
-    struct = scenes.structure(setup, budget.res)
-    base = {"structure": struct, "variant": variant(), "versions": versions()}
-    skey = make_key(base)
-    return make_key({**base, "params": dict(setup.params), "spp": spp, "seed": seed}), skey
+    base = _structure(setup, budget)
+    return _render_key(base, setup, spp, seed), make_key(base)
 
 
 def ladder_key(setup: Setup, budget: Budget, k: int, targets: Sequence[str]) -> str:
@@ -90,7 +98,8 @@ def ladder_key(setup: Setup, budget: Budget, k: int, targets: Sequence[str]) -> 
 def converged_keys(setup: Setup, budget: Budget) -> tuple[str, ...]:
     """The keys of a setup's converged parts (seeds :func:`part_seeds`); the first names
     the converged image."""
-    return tuple(render_key(setup, budget, budget.part_spp(), seed)[0]
+    base = _structure(setup, budget)  # once: a scene's structure is read from its file
+    return tuple(_render_key(base, setup, budget.part_spp(), seed)
                  for seed in part_seeds(budget))
 
 
@@ -285,13 +294,14 @@ def make(exp: Experiment, budget: Budget, mapping: Mapping | None = None) -> Exp
         for _, pair in pairs:
             keys = []
             for setup in (pair.empirical, pair.reference):
-                for key, seed in zip(converged_keys(setup, b), part_seeds(b), strict=True):
-                    converged.setdefault(key, Job(key, setup, render_key(
-                        setup, b, b.part_spp(), seed)[1], b.part_spp(), seed, "converged",
-                        exp.name, traverse=traverse_keys(setup)))
-                key = converged_keys(setup, b)[0]
-                targets.setdefault(key, {key})
-                keys.append(key)
+                parts = converged_keys(setup, b)
+                skey = make_key(_structure(setup, b))
+                for key, seed in zip(parts, part_seeds(b), strict=True):
+                    converged.setdefault(key, Job(key, setup, skey, b.part_spp(), seed,
+                                                  "converged", exp.name,
+                                                  traverse=traverse_keys(setup)))
+                targets.setdefault(parts[0], {parts[0]})
+                keys.append(parts[0])
             targets[keys[0]].add(keys[1])  # the empirical ladder also meets the physical
     ladders: dict[str, Job] = {}
     groups = []
