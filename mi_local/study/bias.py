@@ -206,6 +206,15 @@ def bias_sq(emp: Sequence[np.ndarray] | np.ndarray, ref: Sequence[np.ndarray] | 
     return equivalence(estimate(bias_terms(emp, ref, weights)), margin)
 
 
+def welch(a: dict, b: dict) -> dict:
+    """{value, se, dof} of a - b for two independent estimates ({value, se, dof}): their
+    variances add, the degrees of freedom are Welch-Satterthwaite's."""
+    va, vb = a["se"] ** 2, b["se"] ** 2
+    den = (va**2 / a["dof"] if va else 0.0) + (vb**2 / b["dof"] if vb else 0.0)
+    return {"value": a["value"] - b["value"], "se": math.sqrt(va + vb),
+            "dof": (va + vb) ** 2 / den if den else min(a["dof"], b["dof"])}
+
+
 def difference(a: dict | Terms, b: dict | Terms) -> dict:
     """a - b with its 95 % interval and a verdict (``lower`` / ``higher`` / ``tie``: is a
     below b outside the noise?). Two :class:`Terms` over the same parts are paired (the
@@ -214,12 +223,8 @@ def difference(a: dict | Terms, b: dict | Terms) -> dict:
     if isinstance(a, Terms) and isinstance(b, Terms):
         est = estimate(a - b)
     else:
-        a = estimate(a) if isinstance(a, Terms) else a
-        b = estimate(b) if isinstance(b, Terms) else b
-        va, vb = a["se"] ** 2, b["se"] ** 2
-        den = (va**2 / a["dof"] if va else 0.0) + (vb**2 / b["dof"] if vb else 0.0)
-        est = {"value": a["value"] - b["value"], "se": math.sqrt(va + vb),
-               "dof": (va + vb) ** 2 / den if den else min(a["dof"], b["dof"])}
+        est = welch(estimate(a) if isinstance(a, Terms) else a,
+                    estimate(b) if isinstance(b, Terms) else b)
     out = with_interval(est)
     out["verdict"] = "lower" if out["high"] < 0 else "higher" if out["low"] > 0 else "tie"
     return out

@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from mi_local.study import lobe_answer
-from mi_local.study.bias import EQUIVALENCE_MARGIN, difference, t_one95
+from mi_local.study.bias import EQUIVALENCE_MARGIN, difference, t_one95, welch
 from mi_local.study.convergence import EXTRAPOLATION_LIMIT, TARGET
 
 MAPPINGS = {"walter": "the model's own Walter mapping", "brdf_fit": "the BRDF-space grid fit",
@@ -446,12 +446,11 @@ def _slower(p: dict, q: dict) -> bool:
     if len(a) < 2 or len(b) < 2:
         return False
     la, lb = np.log(a), np.log(b)
-    va, vb = la.var(ddof=1) / len(la), lb.var(ddof=1) / len(lb)
-    if va + vb == 0:
-        return bool(la.mean() > lb.mean())
-    den = (va**2 / (len(la) - 1) if va else 0.0) + (vb**2 / (len(lb) - 1) if vb else 0.0)
-    dof = (va + vb) ** 2 / den if den else len(la) + len(lb) - 2
-    return bool(la.mean() - lb.mean() > t_one95(dof) * math.sqrt(va + vb))
+    d = welch(*({"value": x.mean(), "se": x.std(ddof=1) / math.sqrt(len(x)),
+                 "dof": len(x) - 1} for x in (la, lb)))
+    if d["se"] == 0:
+        return bool(d["value"] > 0)
+    return bool(d["value"] > t_one95(d["dof"]) * d["se"])
 
 
 def _sampling_answer(sec: dict) -> str:
