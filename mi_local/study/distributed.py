@@ -8,7 +8,7 @@ as it is submitted (:mod:`mi_local.study.execute` lists the kinds), in this orde
 * the BRDF-space mapping fits (before planning) and the tables' render units
   (:attr:`mi_local.study.spec.Table.renders`: the gradient fits, the dispersion prism,
   the stability rows), the longest units, which the client ran alone before;
-* one task per converged half (setup = scene + parameters, variant, spp, seed);
+* one task per converged part (setup = scene + parameters, variant, spp, seed);
 * one task per ladder batch (a pair's two timed A/B ladders at one seed index), so
   both sides of a timing comparison run on the same worker, in turn; it depends on
   the converged parts its rungs are measured against;

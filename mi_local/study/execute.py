@@ -301,8 +301,9 @@ def missing_part(unit: Unit, missing: Sequence[str]) -> Unit:
 
 def fit_spp(budget: Budget) -> int:
     """spp of the image-space search's renders and of each measured part of a mapping:
-    8 at the quick budget, 16 at the full (2 and 4 spp searches lost sharp lobes in
-    their noise: the fit then lost to the closed-form mappings it starts from)."""
+    8 at the quick budget, 16 at the full (the search used 2 and 4 until 2026-12-21, when
+    the fit lost to closed-form mappings in quick reports; the search now renders at the
+    measurements' spp, which was not measured against 2 and 4 on its own)."""
     return max(8, budget.ladder_max // 8)
 
 

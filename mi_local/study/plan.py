@@ -141,7 +141,7 @@ def _source_hash(fn: Callable) -> str:
 
 @dataclass(frozen=True)
 class Job:
-    """One render unit: a converged half (``role`` "converged", ``seed`` its seed) or one
+    """One render unit: a converged part (``role`` "converged", ``seed`` its seed) or one
     timed ladder (``role`` "ladder", ``seed`` the seed index k, ``targets`` the converged
     keys its rungs are compared with, ``batch`` the pair's batch it is timed in);
     ``traverse``: where each of the setup's parameters goes (:func:`traverse_keys`)."""
