@@ -98,7 +98,7 @@ def run_task(variant: str, client_versions: dict, budget: Budget, unit: Unit,
         for other in _renderers.values():  # one experiment's scenes alive at once
             if other is not renderer:
                 other.drop_scenes()
-        renderer.enter(unit.experiment)
+        renderer.enter(unit.experiment, unit.scenes)
         made = unit.fn(renderer, {k: v["outputs"][k] for k, v in inputs.items()}, *unit.args)
         if unit.kind in WHERE_KINDS:
             made = {k: (image, {**meta, **where}) for k, (image, meta) in made.items()}

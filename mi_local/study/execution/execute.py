@@ -205,26 +205,64 @@ def missing_part(unit: Unit, missing: Sequence[str]) -> Unit:
                    steps=len(jobs))
 
 
+def scopes(plan: ExperimentPlan) -> tuple[list[tuple[Job, ...]], list[int]]:
+    """(the plan's scopes, the scope of each pair in plan order): a scope is the scenes
+    of one pair's setups, one job per structure, empirical first, each set once (a
+    sweep's pairs share one). A setup's renders run in the first scope that has it."""
+    first = {j.key: j for j in plan.jobs if j.role == "converged"}
+    found: dict[tuple[str, ...], int] = {}
+    out: list[tuple[Job, ...]] = []
+    of_pair = []
+    for group in plan.groups:
+        for pp in group.pairs:
+            jobs = {}
+            for side in (pp.empirical, pp.reference):
+                jobs.setdefault(side.structure, first[side.converged])
+            index = found.setdefault(tuple(jobs), len(out))
+            if index == len(out):
+                out.append(tuple(jobs.values()))
+            of_pair.append(index)
+    return out, of_pair
+
+
 def units(plan: ExperimentPlan) -> list[Unit]:
     """Every unit of ``plan`` after its mapping fit, in the order they are run
-    in-process: converged parts, ladder batches, image-space fits, tables. Every key is
-    the plan's: nothing is resolved here."""
+    in-process: converged parts, then each scope's ladder batches and image-space fits
+    (:func:`scopes`: a pair's scenes are loaded once for its ladders and fit, and a
+    scope whose scenes match an earlier one's reuses its kernels), then tables. Every
+    key is the plan's: nothing is resolved here."""
     name, parts = plan.name, plan.parts
+    held, of_pair = scopes(plan)
+    pairs = [pp for group in plan.groups for pp in group.pairs]
+    of_structure: dict[str, int] = {}
+    of_ladder: dict[str, int] = {}
+    for pp, index in zip(pairs, of_pair, strict=True):
+        for side in (pp.empirical, pp.reference):
+            of_structure.setdefault(side.structure, index)
+            for key in side.ladders:  # a shared setup's ladders: in its first pair's batch
+                of_ladder.setdefault(key, index)
+    converged = sorted((j for j in plan.jobs if j.role == "converged"),
+                       key=lambda j: of_structure[j.structure_key])  # stable: parts in order
     out = [Unit("converged", (j.key,), converged_unit, (j,), experiment=name,
-                label=j.setup.label, steps=1) for j in plan.jobs if j.role == "converged"]
+                label=j.setup.label, steps=1, scenes=held[of_structure[j.structure_key]])
+           for j in converged]
     batches: dict[int, list[Job]] = {}
     for j in plan.jobs:
         if j.role == "ladder":
             batches.setdefault(j.batch, []).append(j)
+    later: list[tuple[int, int, Unit]] = []
     for todo in batches.values():
         need = {t: parts[t] for t in sorted({t for j in todo for t in j.targets})}
-        out.append(Unit("ladder", tuple(j.key for j in todo), ladder_unit, (tuple(todo), need),
-                        tuple(k for pair in need.values() for k in pair), name,
-                        f"{todo[0].setup.label} ladders {todo[0].seed}", len(todo)))
-    out += [Unit("fit", (pp.fit.key,), fit_unit, (pp,),
-                 (*pp.empirical.parts, *pp.reference.parts, *pp.reference.weights), name,
-                 f"image-space fit {pp.pair.name}")
-            for group in plan.groups for pp in group.pairs if pp.fit is not None]
+        index = of_ladder[todo[0].key]
+        later.append((index, 0, Unit(
+            "ladder", tuple(j.key for j in todo), ladder_unit, (tuple(todo), need),
+            tuple(k for pair in need.values() for k in pair), name,
+            f"{todo[0].setup.label} ladders {todo[0].seed}", len(todo), held[index])))
+    later += [(index, 1, Unit("fit", (pp.fit.key,), fit_unit, (pp,),
+                              (*pp.empirical.parts, *pp.reference.parts, *pp.reference.weights),
+                              name, f"image-space fit {pp.pair.name}", scenes=held[index]))
+              for pp, index in zip(pairs, of_pair, strict=True) if pp.fit is not None]
+    out += [unit for *_, unit in sorted(later, key=lambda t: t[:2])]  # stable
     out += [Unit("table", (key,), table_unit, (key, fn), experiment=name, label=fn.__qualname__)
             for key, fn in plan.tables]
     return out
@@ -269,7 +307,7 @@ class Executor:
         if todo is None:
             return hits
         inputs = {k: self._input(k) for k in todo.inputs}
-        self.renderer.enter(todo.experiment)
+        self.renderer.enter(todo.experiment, todo.scenes)
         made = todo.fn(self.renderer, inputs, *todo.args)
         self.note_compiles(self.renderer.take_compiles())
         self.frozen.merge(self.renderer.take_freeze())

@@ -40,6 +40,7 @@ means one ``mi.render`` call as a Python user makes it, tracing included, after
 from __future__ import annotations
 
 import contextlib
+import gc
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -171,18 +172,43 @@ class Renderer:
 
     # ------------------------------------------------------------ held scenes
 
-    def enter(self, experiment: str) -> None:
-        """Work for ``experiment`` next: drop another experiment's scenes."""
+    def enter(self, experiment: str, scenes: Iterable[SceneJob] = ()) -> None:
+        """Work for ``experiment`` next: drop another experiment's scenes; hold ``scenes``
+        (a unit's scope, :attr:`~mi_local.study.planning.plan.Unit.scenes`) where given."""
         if experiment != self._experiment:
             self.drop_scenes()
             self._experiment = experiment
+        jobs = list({j.structure_key: j for j in scenes}.values())
+        if jobs:
+            self.hold(jobs)
+
+    def hold(self, jobs: Iterable[SceneJob]) -> None:
+        """Hold exactly the scenes of ``jobs`` (one per structure), each loaded, given its
+        job's parameters and compiled. Dr.Jit traces every live BSDF and emitter into a
+        render kernel (and a scene's environment emitter as a literal), so another set of
+        live scenes is another kernel: where the held set differs, all go, and the new
+        set is loaded in order before any of it compiles. A set loaded again in the same
+        order takes the same registry ids, so its kernels come from Dr.Jit's cache."""
+        jobs = list(jobs)
+        if set(self._scenes) == {j.structure_key for j in jobs}:
+            return
+        self._drop()
+        loaded = [(job, self._load(job)) for job in jobs]
+        for job, scene in loaded:
+            self._compiled(job, scene)
 
     def drop_scenes(self) -> None:
+        self._drop()
+        self._experiment = None
+
+    def _drop(self) -> None:
+        if not self._scenes and not self._launch:
+            return
         self._scenes.clear()
         self._current.clear()
         for key in list(self._launch):
             self._retire(key)  # a recording holds its scene's variables
-        self._experiment = None
+        gc.collect()  # a scene in a reference cycle would keep its registry ids
 
     def _retire(self, scene_id: int) -> None:
         launch = self._launch.pop(scene_id, None)
@@ -221,6 +247,12 @@ class Renderer:
             gone, old = self._scenes.popitem(last=False)
             self._current.pop(gone, None)
             self._retire(id(old))
+        scene = self._load(job)
+        self._compiled(job, scene)
+        return scene
+
+    def _load(self, job: SceneJob):
+        """Load and hold the job's scene with its parameters, not compiled yet."""
         self.say(f"{job.experiment}: loading {job.setup.label}")
         scene = self.load(job.setup)
         self._scenes[job.structure_key] = scene
@@ -229,11 +261,14 @@ class Renderer:
             self._launch[id(scene)] = clock.Frozen()
             self._labels[id(scene)] = job.setup.label
         self.apply(job, scene)
-        seconds = self.compile(scene)  # trace and compile before a timed render
+        return scene
+
+    def _compiled(self, job: SceneJob, scene) -> None:
+        """Trace and compile a loaded scene before a timed render; keep the seconds."""
+        seconds = self.compile(scene)
         # whitted's per-vertex lighting pass (inside every render), reported apart as well
         lighting = getattr(scene.integrator(), "vertex_pass_seconds", None) or None
-        self._compiles[job.structure_key] = (seconds, lighting, job.setup.label)
-        return scene
+        self._compiles.setdefault(job.structure_key, (seconds, lighting, job.setup.label))
 
     def apply(self, job: SceneJob, scene) -> bool:
         """Set the setup's parameters in place; only what changed, then one update().

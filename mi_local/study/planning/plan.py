@@ -204,6 +204,13 @@ class Unit:
     experiment: str = ""
     label: str = ""
     steps: int = 0
+    #: the scenes a renderer holds while the unit runs (its pair's setups, one job each,
+    #: loaded in this order before either compiles; () lets the unit load its own): Dr.Jit
+    #: traces every live BSDF and emitter into a render kernel and bakes the scene's
+    #: environment emitter in as a literal, so a kernel is reused only where the same
+    #: scenes are alive, and an experiment whose every scene was alive compiled each
+    #: setup's kernels again with all of them in it
+    scenes: tuple = ()
 
 
 @dataclass(frozen=True)

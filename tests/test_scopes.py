@@ -1,0 +1,103 @@
+"""A unit's scenes (its scope): the renderer holds a pair's two scenes and nothing else
+while the pair's units run, so the kernels it compiles are the pair's, and a scope
+loaded again launches the kernels it compiled the first time.
+
+Why: Dr.Jit traces every live BSDF and emitter into a render kernel and bakes the
+scene's environment emitter in as a literal registry id. With every scene of an
+experiment alive, each setup's kernels held all of them, and each scene loaded after
+another compiled its kernels again (the quick convert compiled 22 kernels, 14 since).
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+from test_renderer import _kernels
+
+from mi_local.study.execution import execute
+from mi_local.study.execution.renderer import Renderer
+from mi_local.study.spec import BUDGETS, Setup
+
+
+class _Job:
+    """What the Renderer reads of a plan's Job."""
+
+    def __init__(self, material: str, key: str):
+        self.setup = Setup(material, overrides={"material": {"type": material}},
+                           defines={"max_depth": 3})
+        self.structure_key, self.experiment, self.traverse = key, "test", ()
+
+
+def _compiled(work) -> int:
+    """Kernels Dr.Jit compiled (or loaded from disk) during ``work()``."""
+    _, soft, hard = dr.detail.launch_stats()
+    work()
+    _, soft2, hard2 = dr.detail.launch_stats()
+    return soft2 + hard2 - soft - hard
+
+
+def test_the_renderer_holds_exactly_a_units_scenes():
+    r = Renderer(BUDGETS["tiny"], res=8)
+    pair = [_Job("phong", "a"), _Job("roughconductor", "b")]
+    r.enter("test", pair)
+    assert list(r._scenes) == ["a", "b"]
+    held = dict(r._scenes)
+    r.enter("test", pair)  # the same scope: nothing reloaded
+    assert all(r._scenes[k] is v for k, v in held.items())
+    r.enter("test", [_Job("lambert", "c")])
+    assert list(r._scenes) == ["c"]
+    r.enter("test")  # no scope: the unit loads its own, beside what is held
+    assert list(r._scenes) == ["c"]
+
+
+def test_a_scope_loaded_again_reuses_its_kernels():
+    """The same scenes loaded again in the same order take the same registry ids: their
+    warm-up compiles nothing. Held beside a third scene, the same scene compiles anew (a
+    live scene is in every kernel), which is what holding scopes avoids."""
+    r = Renderer(BUDGETS["tiny"], res=8)
+    pair = [_Job("blinnphong", "a"), _Job("roughplastic", "b")]
+    first = _kernels(lambda: r.enter("test", pair))
+    r.enter("test", [_Job("lambert", "c")])
+    again = 0
+
+    def load_again():
+        nonlocal again
+        again = _compiled(lambda: r.enter("test", pair))
+
+    assert _kernels(load_again) == first and again == 0
+    r.enter("other")  # nothing held
+    crowded = [_Job("lambert", "c"), *pair]
+    assert _compiled(lambda: r.enter("test", crowded)) > 0
+
+
+def test_units_run_scope_after_scope_and_after_their_inputs():
+    """Pairs that differ only in a parameter share one scope; each scope's ladders run
+    together with its two scenes held, after every converged part (a shared setup's
+    ladder is measured against every partner's converged image), and every unit's
+    inputs are made by an earlier one."""
+    from mi_local.study.planning import plan as plan_mod
+    from mi_local.study.spec import Experiment, Group, Pair
+
+    emp = Setup("phong", overrides={"material": {"type": "phong"}})
+    refs = [Setup(f"rc {a}", overrides={"material": {"type": "roughconductor"}},
+                  params={"alpha": a}) for a in (0.1, 0.2)]
+    other = Setup("blinnphong", overrides={"material": {"type": "blinnphong"}})
+    exp = Experiment(name="scopes", title="t", question="q", groups=[
+        Group("g", "g", [Pair("p1", emp, refs[0]), Pair("p2", emp, refs[1]),
+                         Pair("p3", other, refs[0])])])
+    made = plan_mod.make(exp, BUDGETS["tiny"])
+    held, of_pair = execute.scopes(made)
+    pairs = made.groups[0].pairs
+    assert of_pair == [0, 0, 1]
+    assert [tuple(j.structure_key for j in scope) for scope in held] == [
+        (pairs[i].empirical.structure, pairs[i].reference.structure) for i in (0, 2)]
+    made_so_far: set[str] = set()
+    order = []
+    for unit in execute.units(made):
+        assert set(unit.inputs) <= made_so_far, unit.label
+        made_so_far |= set(unit.outputs)
+        keys = tuple(j.structure_key for j in unit.scenes)
+        if unit.kind == "converged":  # rendered with the first scope that has its setup
+            assert unit.args[0].structure_key in keys
+        if unit.kind in ("ladder", "fit") and (not order or order[-1] != keys):
+            order.append(keys)
+    assert order == [tuple(j.structure_key for j in scope) for scope in held]
