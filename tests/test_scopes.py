@@ -50,37 +50,59 @@ def test_the_renderer_holds_exactly_a_units_scenes():
 
 
 def test_a_scope_loaded_again_reuses_its_kernels():
-    """The same scenes loaded again in the same order take the same registry ids: their
-    warm-up compiles nothing. Held beside a third scene, the same scene compiles anew (a
-    live scene is in every kernel), which is what holding scopes avoids."""
+    """The same scenes loaded again in the same order take the same registry ids: the
+    kernels their passes run come from Dr.Jit's cache, and the reload warms nothing
+    (the first load measured the compile). Held beside a third scene, the same scenes
+    compile anew (a live scene is in every kernel), which is what holding scopes avoids."""
     r = Renderer(BUDGETS["tiny"], res=8)
     pair = [_Job("blinnphong", "a"), _Job("roughplastic", "b")]
+
+    def warm_held():
+        for scene in r._scenes.values():
+            r.warm(scene)
+
     first = _kernels(lambda: r.enter("test", pair))
+    assert set(r.take_compiles()) == {"a", "b"}
     r.enter("test", [_Job("lambert", "c")])
-    again = 0
+    r.take_compiles()
+    assert _compiled(lambda: r.enter("test", pair)) == 0 and not r.take_compiles()
+    assert _compiled(warm_held) == 0 and _kernels(warm_held) <= first
+    r.enter("test", [_Job("lambert", "c"), *pair])
+    assert _compiled(warm_held) > 0
 
-    def load_again():
-        nonlocal again
-        again = _compiled(lambda: r.enter("test", pair))
 
-    assert _kernels(load_again) == first and again == 0
-    r.enter("other")  # nothing held
-    crowded = [_Job("lambert", "c"), *pair]
-    assert _compiled(lambda: r.enter("test", crowded)) > 0
+def _scope_order(made) -> list[tuple[str, ...]]:
+    """The scopes the plan's units run in, in turn (each load of one once), checking that
+    every unit's inputs are made by an earlier unit and that a converged part runs in a
+    scope that has its setup."""
+    done: set[str] = set()
+    order: list[tuple[str, ...]] = []
+    for unit in execute.units(made):
+        assert set(unit.inputs) <= done, unit.label
+        done |= set(unit.outputs)
+        if unit.kind == "table":
+            continue
+        keys = tuple(j.structure_key for j in unit.scenes)
+        if unit.kind == "converged":
+            assert unit.args[0].structure_key in keys
+        if not order or order[-1] != keys:
+            order.append(keys)
+    return order
 
 
 def test_units_run_scope_after_scope_and_after_their_inputs():
-    """Pairs that differ only in a parameter share one scope; each scope's ladders run
-    together with its two scenes held, after every converged part (a shared setup's
-    ladder is measured against every partner's converged image), and every unit's
-    inputs are made by an earlier one."""
+    """Pairs that differ only in a parameter share one scope, and each scope is loaded
+    once: its converged parts, ladders and fits together. A setup shared with a partner
+    of another structure is measured against both partners' converged images, so its
+    ladders wait for the later scope's parts: that scope is loaded again, once."""
     from mi_local.study.planning import plan as plan_mod
     from mi_local.study.spec import Experiment, Group, Pair
 
-    emp = Setup("phong", overrides={"material": {"type": "phong"}})
-    refs = [Setup(f"rc {a}", overrides={"material": {"type": "roughconductor"}},
-                  params={"alpha": a}) for a in (0.1, 0.2)]
-    other = Setup("blinnphong", overrides={"material": {"type": "blinnphong"}})
+    def setup(label, material, **params):
+        return Setup(label, overrides={"material": {"type": material}}, params=params)
+
+    emp, other = setup("phong", "phong"), setup("blinnphong", "blinnphong")
+    refs = [setup(f"rc {a}", "roughconductor", alpha=a) for a in (0.1, 0.2)]
     exp = Experiment(name="scopes", title="t", question="q", groups=[
         Group("g", "g", [Pair("p1", emp, refs[0]), Pair("p2", emp, refs[1]),
                          Pair("p3", other, refs[0])])])
@@ -88,16 +110,14 @@ def test_units_run_scope_after_scope_and_after_their_inputs():
     held, of_pair = execute.scopes(made)
     pairs = made.groups[0].pairs
     assert of_pair == [0, 0, 1]
-    assert [tuple(j.structure_key for j in scope) for scope in held] == [
-        (pairs[i].empirical.structure, pairs[i].reference.structure) for i in (0, 2)]
-    made_so_far: set[str] = set()
-    order = []
-    for unit in execute.units(made):
-        assert set(unit.inputs) <= made_so_far, unit.label
-        made_so_far |= set(unit.outputs)
-        keys = tuple(j.structure_key for j in unit.scenes)
-        if unit.kind == "converged":  # rendered with the first scope that has its setup
-            assert unit.args[0].structure_key in keys
-        if unit.kind in ("ladder", "fit") and (not order or order[-1] != keys):
-            order.append(keys)
-    assert order == [tuple(j.structure_key for j in scope) for scope in held]
+    keys = [tuple(j.structure_key for j in scope) for scope in held]
+    assert keys == [(pairs[i].empirical.structure, pairs[i].reference.structure)
+                    for i in (0, 2)]
+    assert _scope_order(made) == keys
+
+    shared = Experiment(name="shared", title="t", question="q", groups=[
+        Group("g", "g", [Pair("p1", emp, refs[0]),
+                         Pair("p2", emp, setup("plastic", "roughplastic", alpha=0.1))])])
+    made = plan_mod.make(shared, BUDGETS["tiny"])
+    keys = [tuple(j.structure_key for j in scope) for scope in execute.scopes(made)[0]]
+    assert _scope_order(made) == [keys[0], keys[1], keys[0]]

@@ -227,10 +227,12 @@ def scopes(plan: ExperimentPlan) -> tuple[list[tuple[Job, ...]], list[int]]:
 
 def units(plan: ExperimentPlan) -> list[Unit]:
     """Every unit of ``plan`` after its mapping fit, in the order they are run
-    in-process: converged parts, then each scope's ladder batches and image-space fits
-    (:func:`scopes`: a pair's scenes are loaded once for its ladders and fit, and a
-    scope whose scenes match an earlier one's reuses its kernels), then tables. Every
-    key is the plan's: nothing is resolved here."""
+    in-process, scope after scope (:func:`scopes`: a pair's two scenes held): a scope's
+    converged parts, then its ladder batches and image-space fits where every input they
+    read is made by then, so the scope is loaded once; a ladder that reads a later
+    scope's converged image (a setup shared by several pairs is measured against each
+    partner) waits, with what reads it, until every scope's parts are made. Tables come
+    last. Every key is the plan's: nothing is resolved here."""
     name, parts = plan.name, plan.parts
     held, of_pair = scopes(plan)
     pairs = [pp for group in plan.groups for pp in group.pairs]
@@ -241,28 +243,41 @@ def units(plan: ExperimentPlan) -> list[Unit]:
             of_structure.setdefault(side.structure, index)
             for key in side.ladders:  # a shared setup's ladders: in its first pair's batch
                 of_ladder.setdefault(key, index)
-    converged = sorted((j for j in plan.jobs if j.role == "converged"),
-                       key=lambda j: of_structure[j.structure_key])  # stable: parts in order
-    out = [Unit("converged", (j.key,), converged_unit, (j,), experiment=name,
-                label=j.setup.label, steps=1, scenes=held[of_structure[j.structure_key]])
-           for j in converged]
+    by_scope: list[list[Unit]] = [[] for _ in held]
+    for j in plan.jobs:  # converged parts first in each scope, in the plan's order
+        if j.role == "converged":
+            index = of_structure[j.structure_key]
+            by_scope[index].append(Unit("converged", (j.key,), converged_unit, (j,),
+                                        experiment=name, label=j.setup.label, steps=1,
+                                        scenes=held[index]))
     batches: dict[int, list[Job]] = {}
     for j in plan.jobs:
         if j.role == "ladder":
             batches.setdefault(j.batch, []).append(j)
-    later: list[tuple[int, int, Unit]] = []
     for todo in batches.values():
         need = {t: parts[t] for t in sorted({t for j in todo for t in j.targets})}
         index = of_ladder[todo[0].key]
-        later.append((index, 0, Unit(
+        by_scope[index].append(Unit(
             "ladder", tuple(j.key for j in todo), ladder_unit, (tuple(todo), need),
             tuple(k for pair in need.values() for k in pair), name,
-            f"{todo[0].setup.label} ladders {todo[0].seed}", len(todo), held[index])))
-    later += [(index, 1, Unit("fit", (pp.fit.key,), fit_unit, (pp,),
-                              (*pp.empirical.parts, *pp.reference.parts, *pp.reference.weights),
-                              name, f"image-space fit {pp.pair.name}", scenes=held[index]))
-              for pp, index in zip(pairs, of_pair, strict=True) if pp.fit is not None]
-    out += [unit for *_, unit in sorted(later, key=lambda t: t[:2])]  # stable
+            f"{todo[0].setup.label} ladders {todo[0].seed}", len(todo), held[index]))
+    for pp, index in zip(pairs, of_pair, strict=True):
+        if pp.fit is not None:
+            by_scope[index].append(Unit(
+                "fit", (pp.fit.key,), fit_unit, (pp,),
+                (*pp.empirical.parts, *pp.reference.parts, *pp.reference.weights), name,
+                f"image-space fit {pp.pair.name}", scenes=held[index]))
+    out: list[Unit] = []
+    waiting: list[Unit] = []
+    made: set[str] = set()
+    for scope_units in by_scope:
+        for unit in scope_units:
+            if unit.kind == "converged" or set(unit.inputs) <= made:
+                out.append(unit)
+                made.update(unit.outputs)
+            else:
+                waiting.append(unit)
+    out += waiting  # scope after scope, each after what it reads
     out += [Unit("table", (key,), table_unit, (key, fn), experiment=name, label=fn.__qualname__)
             for key, fn in plan.tables]
     return out

@@ -40,7 +40,6 @@ means one ``mi.render`` call as a Python user makes it, tracing included, after
 from __future__ import annotations
 
 import contextlib
-import gc
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -169,6 +168,7 @@ class Renderer:
         #: structure key -> (compile seconds, whitted's lighting pass seconds, setup label),
         #: as measured here and not yet taken by :meth:`take_compiles`
         self._compiles: dict[str, tuple[float, float | None, str]] = {}
+        self._measured: set[str] = set()  # structure keys whose compile was measured here
 
     # ------------------------------------------------------------ held scenes
 
@@ -208,7 +208,6 @@ class Renderer:
         self._current.clear()
         for key in list(self._launch):
             self._retire(key)  # a recording holds its scene's variables
-        gc.collect()  # a scene in a reference cycle would keep its registry ids
 
     def _retire(self, scene_id: int) -> None:
         launch = self._launch.pop(scene_id, None)
@@ -264,7 +263,12 @@ class Renderer:
         return scene
 
     def _compiled(self, job: SceneJob, scene) -> None:
-        """Trace and compile a loaded scene before a timed render; keep the seconds."""
+        """Trace and compile a loaded scene before a timed render; keep the seconds. A
+        structure measured before is not warmed again on a reload (its ladder warms the
+        kernels it times, :func:`~mi_local.study.execution.execute.ladder_unit`)."""
+        if job.structure_key in self._measured:
+            return
+        self._measured.add(job.structure_key)
         seconds = self.compile(scene)
         # whitted's per-vertex lighting pass (inside every render), reported apart as well
         lighting = getattr(scene.integrator(), "vertex_pass_seconds", None) or None
