@@ -321,7 +321,9 @@ def _run(budget_name: str, renderer, seed: Callable[[int], int] = int
         for key, bsdf in materials.items():
             scene = load_scene(scene_dict(geo, load_plugin(bsdf), (width, height), spp))
             params = mi.traverse(scene)
-            band_render(renderer, scene, params, band_values(None), 1, seed(0))  # compile apart from timing
+            # compile apart from the noise runs' timing: Mitsuba's ptracer bakes 1 / spp into
+            # its kernel, so a warm-up at another spp compiled a kernel nothing ran again
+            band_render(renderer, scene, params, band_values(None), noise_spp, seed(0))
             white, _ = band_render(renderer, scene, params, band_values(None), spp, seed(0))
             whites.append(white.astype(np.float32))  # exact: the render's own float32
             points = screen_points(scene, width)
