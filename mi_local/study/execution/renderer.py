@@ -142,9 +142,11 @@ def _can_freeze() -> bool:
 
 class Renderer:
     """Loads, compiles, changes in place and renders scenes; in this process or on a
-    worker. Holds one experiment's scenes at a time: scenes of several experiments alive
-    at once broke a whitted render ("jit_var_gather_packet(): attempted to gather from
-    an empty array", seen in shading_modes after ambient_vs_global's scenes).
+    worker. Holds one experiment's scenes at a time (scenes of several experiments alive
+    at once broke a whitted render: "jit_var_gather_packet(): attempted to gather from
+    an empty array", seen in shading_modes after ambient_vs_global's scenes), and of
+    those a unit's scope only where the unit names one (:meth:`hold`: a pair's two
+    scenes; Dr.Jit traces every live BSDF and emitter into each render kernel).
 
     ``budget``: the study's (its ``res`` is the scenes'); ``res`` alone serves the
     benchmark, the stability table and previews. ``freeze``: render held scenes' untimed

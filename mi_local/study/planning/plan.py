@@ -10,8 +10,8 @@ parameters go in the scene (:func:`traverse_keys`), and the render jobs:
 
 * **converged** images: K = ``budget.parts`` independent parts of ``ref_spp / K`` spp
   per setup (stream ``converged`` of :func:`seed_of`; part i of both sides of a pair
-  shares its seed), one structure after the other, so each scene is loaded and
-  compiled once;
+  shares its seed), one structure after the other (the executor renders them scope
+  by scope, a pair's two scenes held: :func:`mi_local.study.execution.execute.units`);
 * **ladders**: per seed index k < the group's seed count, a progressive ladder of
   passes 1, 1, 2, 4, ... spp (:func:`ladder_seed`); a pair's two ladders at one k form
   a batch, timed in turn. A ladder's key names the converged images its rungs are
