@@ -2,6 +2,7 @@
 
     python benchmarks/bench_report.py [--budget quick] [--only NAME ...] [--warm]
                                       [--startup N] [--figures S] [--json FILE] [--keep DIR]
+                                      [--against PYTHON [--pairs N]]
 
 Runs ``mi-local report`` as its own process, as a user would on a fresh machine (an
 empty render cache and an empty HOME, so an empty drjit kernel cache; ``--warm``: a
@@ -15,6 +16,11 @@ command, imports, planning and the page included. ``--startup N`` also times
 ``mi-local --help`` and ``mi-local render`` (8x8, 1 spp) N times each, in turn;
 ``--figures S`` lists each plot file the report drew (its build and save), marking those
 over S seconds and any drawn twice.
+
+``--against PYTHON [--pairs N]`` times instead this install's report against another
+interpreter's mi_local (a venv with another commit installed by ``pip install .``, not
+editable: an editable install's experiments are its checkout's), N pairs alternated,
+and prints each pair's ratio, their median and range (a range that holds 1 is a tie).
 """
 
 from __future__ import annotations

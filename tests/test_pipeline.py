@@ -361,3 +361,28 @@ def test_the_tables_own_seeds_move_with_the_run_seed(monkeypatch):
         assert step(4, 5, 6, "target") == (5 + 3 * TABLE_SEED_SHIFT, 6 + 3 * TABLE_SEED_SHIFT,
                                            ("target",))
     assert shifted.other() == "delegated"
+
+
+def test_the_report_benchmark_alternates_two_installs_and_calls_a_tie(tmp_path):
+    """``bench_report.py --against PYTHON``: pairs of cold reports, this install and the
+    other alternated, each from an empty folder; the same install on both sides gives
+    ratios whose range holds 1 only if they scatter around it, and the verdict says so."""
+    import sys
+
+    from mi_local.study.execution.bench import ab_runs, format_pairs
+
+    pairs = ab_runs(2, "tiny", ["ambient_vs_global"], sys.executable, tmp_path)
+    assert [p["first"] for p in pairs] == ["this", "other"]
+    assert all(p[who]["wall"] > 0 and p[who]["cpu"] > 0 for p in pairs
+               for who in ("this", "other"))
+    assert not list(tmp_path.iterdir())  # each run's folder removed after it
+
+    def made(*ratios):
+        return [{"first": "this", "this": {"wall": r, "cpu": r}, "other": {"wall": 1.0,
+                                                                            "cpu": 1.0}}
+                for r in ratios]
+
+    assert format_pairs(made(0.9, 1.05, 0.97)).endswith("a tie (the range holds 1)")
+    assert "median 0.970, range 0.900-1.050" in format_pairs(made(0.9, 1.05, 0.97))
+    assert format_pairs(made(0.8, 0.85)).endswith("this one faster in every pair")
+    assert format_pairs(made(1.2, 1.1)).endswith("the other faster in every pair")

@@ -18,6 +18,7 @@ import math
 import os
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -400,6 +401,58 @@ def startup_times(runs: int, root: Path) -> dict[str, dict[str, float]]:
                    "startup": med([s for _, _, s in v])} for name, v in seen.items()}
 
 
+def plain_run(python: str, budget: str, only: list[str], root: Path) -> dict:
+    """One ``mi-local report`` of ``python``'s mi_local in its own process, started in
+    ``root`` (so that no checkout is on its path), on an empty cache and an empty HOME:
+    its wall and CPU seconds."""
+    home = root / "home"
+    home.mkdir(parents=True)
+    cmd = [python, "-m", "mi_local.cli", "report", "--budget", budget, "-q", "--out",
+           str(root / "rep"), "--cache", str(root / "cache")] + (["--only", *only] if only else [])
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, cwd=root, env={**os.environ, "HOME": str(home)},
+                   stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return {"wall": wall, "cpu": (after.ru_utime - before.ru_utime)
+            + (after.ru_stime - before.ru_stime), "load": os.getloadavg()[0]}
+
+
+def ab_runs(pairs: int, budget: str, only: list[str], against: str, root: Path
+            ) -> list[dict]:
+    """``pairs`` pairs of :func:`plain_run`, this interpreter's mi_local against
+    ``against``'s, alternated (this one first in even pairs, the other in odd ones)."""
+    out = []
+    for i in range(pairs):
+        order = ("this", "other") if i % 2 == 0 else ("other", "this")
+        got = {}
+        for who in order:
+            where = root / f"pair{i}-{who}"
+            got[who] = plain_run(sys.executable if who == "this" else against, budget, only,
+                                 where)
+            shutil.rmtree(where, ignore_errors=True)
+        out.append({"first": order[0], **got})
+    return out
+
+
+def format_pairs(pairs: list[dict]) -> str:
+    """The Markdown table of :func:`ab_runs` and its verdict: the median of the pairs'
+    wall-time ratios (this / other) and their range; a range that holds 1 is a tie."""
+    ratios = sorted(p["this"]["wall"] / p["other"]["wall"] for p in pairs)
+    body = [[str(i + 1), p["first"], f"{p['this']['wall']:.1f}", f"{p['other']['wall']:.1f}",
+             f"{p['this']['wall'] / p['other']['wall']:.3f}",
+             f"{p['this']['cpu'] / p['other']['cpu']:.3f}"] for i, p in enumerate(pairs)]
+    lo, hi = ratios[0], ratios[-1]
+    median = statistics.median(ratios)
+    verdict = ("a tie (the range holds 1)" if lo <= 1.0 <= hi else
+               "this one faster in every pair" if hi < 1.0 else "the other faster in every pair")
+    return (_table(["pair", "first", "this (s)", "other (s)", "wall ratio", "CPU ratio"], body,
+                   True)
+            + "\n\n" + f"wall ratio this / other: median {median:.3f}, range {lo:.3f}-{hi:.3f} over "
+            f"{len(pairs)} pairs: {verdict}")
+
+
 def report_bench_main(doc: str | None, argv: Sequence[str] | None = None) -> int:
     """The report benchmark's command line (``benchmarks/bench_report.py``)."""
     parser = Parser(prog="bench_report.py", description=(doc or "").split("\n\n")[0])
@@ -415,6 +468,10 @@ def report_bench_main(doc: str | None, argv: Sequence[str] | None = None) -> int
     parser.add_argument("--figures", type=float, default=None, metavar="S", help="also "
                         "list each plot file's build and save, marking those over S seconds "
                         "and any drawn twice")
+    parser.add_argument("--against", default=None, metavar="PYTHON", help="instead, time "
+                        "this install's report against the mi_local of another interpreter "
+                        "(a venv with another commit installed, not editable), alternated")
+    parser.add_argument("--pairs", type=int, default=5, help="pairs of runs for --against")
     add_debug_flag(parser)
     parser.set_defaults(func=_bench_report)
     return run(parser, argv)
@@ -422,6 +479,19 @@ def report_bench_main(doc: str | None, argv: Sequence[str] | None = None) -> int
 
 def _bench_report(args) -> int:
     root = Path(tempfile.mkdtemp(prefix="mi_local_bench_report_"))
+    if args.against:
+        try:
+            pairs = ab_runs(args.pairs, args.budget, args.only, args.against, root)
+        finally:
+            shutil.rmtree(root, ignore_errors=True)
+        print(format_pairs(pairs))
+        print(f"\n{args.budget} report{' --only ' + ' '.join(args.only) if args.only else ''},"
+              f" cold, each run in its own process: this = {sys.executable}, other = "
+              f"{args.against}; {os.cpu_count()} cores")
+        if args.json:
+            write_json(Path(args.json), {"pairs": pairs, "budget": args.budget,
+                                         "only": args.only, "against": args.against})
+        return 0
     try:
         startup = startup_times(args.startup, root) if args.startup else {}
         home = None
