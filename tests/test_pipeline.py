@@ -373,14 +373,13 @@ def test_the_report_benchmark_alternates_two_installs_and_calls_a_tie(tmp_path):
 
     pairs = ab_runs(2, "tiny", ["ambient_vs_global"], sys.executable, tmp_path)
     assert [p["first"] for p in pairs] == ["this", "other"]
-    assert all(p[who]["wall"] > 0 and p[who]["cpu"] > 0 for p in pairs
-               for who in ("this", "other"))
+    assert all(p[who]["wall_seconds"] > 0 and p[who]["cpu_seconds"] > 0
+               and p[who]["rendered"] > 0 for p in pairs for who in ("this", "other"))
     assert not list(tmp_path.iterdir())  # each run's folder removed after it
 
     def made(*ratios):
-        return [{"first": "this", "this": {"wall": r, "cpu": r}, "other": {"wall": 1.0,
-                                                                            "cpu": 1.0}}
-                for r in ratios]
+        return [{"first": "this", "this": {"wall_seconds": r, "cpu_seconds": r},
+                 "other": {"wall_seconds": 1.0, "cpu_seconds": 1.0}} for r in ratios]
 
     assert format_pairs(made(0.9, 1.05, 0.97)).endswith("a tie (the range holds 1)")
     assert "median 0.970, range 0.900-1.050" in format_pairs(made(0.9, 1.05, 0.97))

@@ -5,45 +5,40 @@ loaded again launches the kernels it compiled the first time.
 Why: Dr.Jit traces every live BSDF and emitter into a render kernel and bakes the
 scene's environment emitter in as a literal registry id. With every scene of an
 experiment alive, each setup's kernels held all of them, and each scene loaded after
-another compiled its kernels again (the quick convert compiled 22 kernels, 14 since).
+another compiled its kernels again (the quick convert compiled 22 kernels, 12 since).
 """
 
 from __future__ import annotations
 
-import drjit as dr
-from test_renderer import _kernels
+from test_renderer import _Job, _kernels
 
+from mi_local import render as clock
 from mi_local.study.execution import execute
 from mi_local.study.execution.renderer import Renderer
 from mi_local.study.spec import BUDGETS, Setup
 
 
-class _Job:
-    """What the Renderer reads of a plan's Job."""
-
-    def __init__(self, material: str, key: str):
-        self.setup = Setup(material, overrides={"material": {"type": material}},
-                           defines={"max_depth": 3})
-        self.structure_key, self.experiment, self.traverse = key, "test", ()
+def _job(material: str, key: str) -> _Job:
+    return _Job(Setup(material, overrides={"material": {"type": material}},
+                      defines={"max_depth": 3}), key)
 
 
 def _compiled(work) -> int:
     """Kernels Dr.Jit compiled (or loaded from disk) during ``work()``."""
-    _, soft, hard = dr.detail.launch_stats()
+    before = clock.kernels_compiled()
     work()
-    _, soft2, hard2 = dr.detail.launch_stats()
-    return soft2 + hard2 - soft - hard
+    return clock.kernels_compiled() - before
 
 
 def test_the_renderer_holds_exactly_a_units_scenes():
     r = Renderer(BUDGETS["tiny"], res=8)
-    pair = [_Job("phong", "a"), _Job("roughconductor", "b")]
+    pair = [_job("phong", "a"), _job("roughconductor", "b")]
     r.enter("test", pair)
     assert list(r._scenes) == ["a", "b"]
     held = dict(r._scenes)
     r.enter("test", pair)  # the same scope: nothing reloaded
     assert all(r._scenes[k] is v for k, v in held.items())
-    r.enter("test", [_Job("lambert", "c")])
+    r.enter("test", [_job("lambert", "c")])
     assert list(r._scenes) == ["c"]
     r.enter("test")  # no scope: the unit loads its own, beside what is held
     assert list(r._scenes) == ["c"]
@@ -55,7 +50,7 @@ def test_a_scope_loaded_again_reuses_its_kernels():
     (the first load measured the compile). Held beside a third scene, the same scenes
     compile anew (a live scene is in every kernel), which is what holding scopes avoids."""
     r = Renderer(BUDGETS["tiny"], res=8)
-    pair = [_Job("blinnphong", "a"), _Job("roughplastic", "b")]
+    pair = [_job("blinnphong", "a"), _job("roughplastic", "b")]
 
     def warm_held():
         for scene in r._scenes.values():
@@ -63,11 +58,11 @@ def test_a_scope_loaded_again_reuses_its_kernels():
 
     first = _kernels(lambda: r.enter("test", pair))
     assert set(r.take_compiles()) == {"a", "b"}
-    r.enter("test", [_Job("lambert", "c")])
+    r.enter("test", [_job("lambert", "c")])
     r.take_compiles()
     assert _compiled(lambda: r.enter("test", pair)) == 0 and not r.take_compiles()
     assert _compiled(warm_held) == 0 and _kernels(warm_held) <= first
-    r.enter("test", [_Job("lambert", "c"), *pair])
+    r.enter("test", [_job("lambert", "c"), *pair])
     assert _compiled(warm_held) > 0
 
 

@@ -207,12 +207,15 @@ def _bench(pairs: Callable[[int], list[Pair]], args, steps=None) -> int:
 # ------------------------------------------------ the cluster benchmark
 
 
-def report_run(config: str, budget: str, only: list[str], root: Path) -> dict:
-    """One ``mi-local report`` on an empty cache and an empty HOME; its wall time and counts."""
+def report_run(config: str, budget: str, only: list[str], root: Path,
+               python: str | None = None) -> dict:
+    """One ``mi-local report`` of ``python``'s mi_local (this interpreter's unless given)
+    on an empty cache and an empty HOME, started in ``root`` (so that no checkout is on
+    its path); its wall time and counts."""
     out, cache, home = root / config / "rep", root / config / "cache", root / config / "home"
     shutil.rmtree(root / config, ignore_errors=True)
     home.mkdir(parents=True)
-    cmd = [sys.executable, "-m", "mi_local.cli", "report", "--budget", budget, "-q",
+    cmd = [python or sys.executable, "-m", "mi_local.cli", "report", "--budget", budget, "-q",
            "--out", str(out), "--cache", str(cache)]
     if only:
         cmd += ["--only", *only]
@@ -221,7 +224,7 @@ def report_run(config: str, budget: str, only: list[str], root: Path) -> dict:
         cmd += ["--workers", n, "--threads-per-worker", t]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, env={**os.environ, "HOME": str(home)})
+    subprocess.run(cmd, check=True, cwd=root, env={**os.environ, "HOME": str(home)})
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -401,27 +404,9 @@ def startup_times(runs: int, root: Path) -> dict[str, dict[str, float]]:
                    "startup": med([s for _, _, s in v])} for name, v in seen.items()}
 
 
-def plain_run(python: str, budget: str, only: list[str], root: Path) -> dict:
-    """One ``mi-local report`` of ``python``'s mi_local in its own process, started in
-    ``root`` (so that no checkout is on its path), on an empty cache and an empty HOME:
-    its wall and CPU seconds."""
-    home = root / "home"
-    home.mkdir(parents=True)
-    cmd = [python, "-m", "mi_local.cli", "report", "--budget", budget, "-q", "--out",
-           str(root / "rep"), "--cache", str(root / "cache")] + (["--only", *only] if only else [])
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, cwd=root, env={**os.environ, "HOME": str(home)},
-                   stdout=subprocess.DEVNULL)
-    wall = time.perf_counter() - t0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return {"wall": wall, "cpu": (after.ru_utime - before.ru_utime)
-            + (after.ru_stime - before.ru_stime), "load": os.getloadavg()[0]}
-
-
 def ab_runs(pairs: int, budget: str, only: list[str], against: str, root: Path
             ) -> list[dict]:
-    """``pairs`` pairs of :func:`plain_run`, this interpreter's mi_local against
+    """``pairs`` pairs of :func:`report_run`, this interpreter's mi_local against
     ``against``'s, alternated (this one first in even pairs, the other in odd ones)."""
     out = []
     for i in range(pairs):
@@ -429,8 +414,8 @@ def ab_runs(pairs: int, budget: str, only: list[str], against: str, root: Path
         got = {}
         for who in order:
             where = root / f"pair{i}-{who}"
-            got[who] = plain_run(sys.executable if who == "this" else against, budget, only,
-                                 where)
+            got[who] = report_run("in-process", budget, only, where,
+                                  None if who == "this" else against)
             shutil.rmtree(where, ignore_errors=True)
         out.append({"first": order[0], **got})
     return out
@@ -439,10 +424,13 @@ def ab_runs(pairs: int, budget: str, only: list[str], against: str, root: Path
 def format_pairs(pairs: list[dict]) -> str:
     """The Markdown table of :func:`ab_runs` and its verdict: the median of the pairs'
     wall-time ratios (this / other) and their range; a range that holds 1 is a tie."""
-    ratios = sorted(p["this"]["wall"] / p["other"]["wall"] for p in pairs)
-    body = [[str(i + 1), p["first"], f"{p['this']['wall']:.1f}", f"{p['other']['wall']:.1f}",
-             f"{p['this']['wall'] / p['other']['wall']:.3f}",
-             f"{p['this']['cpu'] / p['other']['cpu']:.3f}"] for i, p in enumerate(pairs)]
+    this, other = ([p[who] for p in pairs] for who in ("this", "other"))
+    ratios = sorted(a["wall_seconds"] / b["wall_seconds"]
+                    for a, b in zip(this, other, strict=True))
+    body = [[str(i + 1), p["first"], f"{a['wall_seconds']:.1f}", f"{b['wall_seconds']:.1f}",
+             f"{a['wall_seconds'] / b['wall_seconds']:.3f}",
+             f"{a['cpu_seconds'] / b['cpu_seconds']:.3f}"]
+            for i, (p, a, b) in enumerate(zip(pairs, this, other, strict=True))]
     lo, hi = ratios[0], ratios[-1]
     median = statistics.median(ratios)
     verdict = ("a tie (the range holds 1)" if lo <= 1.0 <= hi else

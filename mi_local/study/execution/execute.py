@@ -272,7 +272,7 @@ def units(plan: ExperimentPlan) -> list[Unit]:
     made: set[str] = set()
     for scope_units in by_scope:
         for unit in scope_units:
-            if unit.kind == "converged" or set(unit.inputs) <= made:
+            if set(unit.inputs) <= made:  # a converged part reads nothing
                 out.append(unit)
                 made.update(unit.outputs)
             else:

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import contextlib
 from collections import OrderedDict
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Protocol
 
@@ -174,15 +174,14 @@ class Renderer:
 
     # ------------------------------------------------------------ held scenes
 
-    def enter(self, experiment: str, scenes: Iterable[SceneJob] = ()) -> None:
+    def enter(self, experiment: str, scenes: Sequence[SceneJob] = ()) -> None:
         """Work for ``experiment`` next: drop another experiment's scenes; hold ``scenes``
         (a unit's scope, :attr:`~mi_local.study.planning.plan.Unit.scenes`) where given."""
         if experiment != self._experiment:
             self.drop_scenes()
             self._experiment = experiment
-        jobs = list({j.structure_key: j for j in scenes}.values())
-        if jobs:
-            self.hold(jobs)
+        if scenes:
+            self.hold(scenes)
 
     def hold(self, jobs: Iterable[SceneJob]) -> None:
         """Hold exactly the scenes of ``jobs`` (one per structure), each loaded, given its
@@ -191,7 +190,7 @@ class Renderer:
         live scenes is another kernel: where the held set differs, all go, and the new
         set is loaded in order before any of it compiles. A set loaded again in the same
         order takes the same registry ids, so its kernels come from Dr.Jit's cache."""
-        jobs = list(jobs)
+        jobs = list({j.structure_key: j for j in jobs}.values())
         if set(self._scenes) == {j.structure_key for j in jobs}:
             return
         self._drop()
@@ -204,8 +203,6 @@ class Renderer:
         self._experiment = None
 
     def _drop(self) -> None:
-        if not self._scenes and not self._launch:
-            return
         self._scenes.clear()
         self._current.clear()
         for key in list(self._launch):
@@ -274,7 +271,7 @@ class Renderer:
         seconds = self.compile(scene)
         # whitted's per-vertex lighting pass (inside every render), reported apart as well
         lighting = getattr(scene.integrator(), "vertex_pass_seconds", None) or None
-        self._compiles.setdefault(job.structure_key, (seconds, lighting, job.setup.label))
+        self._compiles[job.structure_key] = (seconds, lighting, job.setup.label)
 
     def apply(self, job: SceneJob, scene) -> bool:
         """Set the setup's parameters in place; only what changed, then one update().
